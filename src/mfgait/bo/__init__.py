@@ -1,0 +1,21 @@
+"""Numerics of mfgait: kernels, multi-fidelity GP, Entropy Search, MF-ES, stopping, Random Search.
+
+Only numpy and scipy are used here; no I/O, no simulator.
+"""
+
+from mfgait.bo.propose import METHODS, SOURCES, ModelSpec, Proposal, propose, recommend
+from mfgait.bo.random_search import random_search_step
+from mfgait.bo.stopping import StopRule, kld_filter, kld_filter_update
+
+__all__ = [
+    "METHODS",
+    "SOURCES",
+    "ModelSpec",
+    "Proposal",
+    "propose",
+    "recommend",
+    "random_search_step",
+    "StopRule",
+    "kld_filter",
+    "kld_filter_update",
+]

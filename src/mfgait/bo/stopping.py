@@ -1,0 +1,91 @@
+"""Termination criteria, thesis Sec. 5.3.
+
+The expected KL divergence of an iteration is the expected change of entropy of p_min at the chosen
+query, E[dH(theta_t)]. It is smoothed by the saturated filter (5.14), (5.15); the study stops when the
+filtered value falls below ``eps_kld`` after a minimum number of iterations, or when a hard budget
+(iterations, real experiments, total cost) is used up. The reason for a stop is returned as text.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+
+def kld_filter_update(previous: float | None, raw: float, v: float) -> float:
+    """One step of the saturated KLD filter.
+
+    ``KLD_1 = E[dH(theta_1)]`` (5.14) when there is no previous value, otherwise
+    ``KLD_t = (1 - v) KLD_{t-1} + v E[dH(theta_t)]`` (5.15), with velocity factor ``0 < v < 1``.
+    """
+    if not 0.0 < v < 1.0:
+        raise ValueError(f"KLD filter velocity v must be in (0, 1), got {v}")
+    if not math.isfinite(raw):
+        raise ValueError(f"expected KL divergence must be finite, got {raw}")
+    if previous is None:
+        return float(raw)
+    return float((1.0 - v) * previous + v * raw)
+
+
+def kld_filter(values: list[float], v: float) -> list[float]:
+    """The filtered sequence KLD_1..KLD_T for raw values E[dH(theta_1)]..E[dH(theta_T)]."""
+    out: list[float] = []
+    prev: float | None = None
+    for raw in values:
+        prev = kld_filter_update(prev, raw, v)
+        out.append(prev)
+    return out
+
+
+@dataclass
+class StopRule:
+    """A composition of termination criteria (Sec. 5.3). ``None`` disables a criterion.
+
+    eps_kld: stop when the filtered KLD is below this threshold ...
+    min_iter: ... but only after this many iterations (the filter is not saturated at first).
+    v: the filter's velocity factor (thesis: 0.9).
+    max_iter, max_real, max_cost: hard budgets on iterations, real experiments and total cost.
+    """
+
+    eps_kld: float | None = None
+    min_iter: int = 10
+    v: float = 0.9
+    max_iter: int | None = None
+    max_real: int | None = None
+    max_cost: float | None = None
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.v < 1.0:
+            raise ValueError(f"stop rule: v must be in (0, 1), got {self.v}")
+        if self.eps_kld is not None and not self.eps_kld > 0:
+            raise ValueError(f"stop rule: eps_kld must be > 0, got {self.eps_kld}")
+        for name in ("min_iter", "max_iter", "max_real"):
+            val = getattr(self, name)
+            if val is not None and (int(val) != val or val < 0):
+                raise ValueError(f"stop rule: {name} must be a non-negative integer, got {val}")
+        if self.max_cost is not None and not self.max_cost > 0:
+            raise ValueError(f"stop rule: max_cost must be > 0, got {self.max_cost}")
+
+    def check(self, n_iter: int, n_real: int, total_cost: float, kld_filtered: float | None) -> str | None:
+        """The reason to stop now, or ``None`` to go on."""
+        if self.max_iter is not None and n_iter >= self.max_iter:
+            return f"max_iter reached ({n_iter} >= {self.max_iter})"
+        if self.max_real is not None and n_real >= self.max_real:
+            return f"max_real reached ({n_real} real experiments >= {self.max_real})"
+        if self.max_cost is not None and total_cost >= self.max_cost:
+            return f"max_cost reached (total cost {total_cost:g} >= {self.max_cost:g})"
+        if (
+            self.eps_kld is not None
+            and kld_filtered is not None
+            and n_iter >= self.min_iter
+            and kld_filtered < self.eps_kld
+        ):
+            return f"KLD below threshold (filtered KLD {kld_filtered:.4g} < {self.eps_kld:g} after {n_iter} iterations)"
+        return None
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> StopRule:
+        return cls(**d)

@@ -1,0 +1,45 @@
+import pytest
+
+from mfgait.bo.stopping import StopRule, kld_filter, kld_filter_update
+
+
+def test_kld_filter_matches_equations_5_14_5_15():
+    raw = [1.0, 0.5, 0.2, 0.0, 0.3]
+    v = 0.9
+    expected = [1.0]
+    for r in raw[1:]:
+        expected.append((1 - v) * expected[-1] + v * r)
+    assert kld_filter(raw, v) == pytest.approx(expected, rel=1e-15)
+    assert kld_filter_update(None, 0.7, 0.5) == 0.7
+    assert kld_filter_update(2.0, 0.0, 0.25) == pytest.approx(1.5)
+
+
+def test_kld_filter_rejects_bad_velocity_and_nan():
+    with pytest.raises(ValueError, match="velocity"):
+        kld_filter_update(1.0, 1.0, 1.0)
+    with pytest.raises(ValueError, match="finite"):
+        kld_filter_update(1.0, float("nan"), 0.5)
+
+
+def test_stop_rule_kld_after_min_iter_only():
+    rule = StopRule(eps_kld=0.01, min_iter=5)
+    assert rule.check(3, 0, 3.0, 0.001) is None  # below threshold, but too early
+    reason = rule.check(5, 0, 5.0, 0.001)
+    assert reason is not None and "KLD" in reason
+    assert rule.check(50, 0, 50.0, 0.02) is None
+
+
+def test_stop_rule_budgets_and_their_reasons():
+    rule = StopRule(max_iter=10, max_real=3, max_cost=20.0)
+    assert rule.check(9, 2, 19.9, None) is None
+    assert "max_iter" in rule.check(10, 0, 0.0, None)
+    assert "max_real" in rule.check(4, 3, 9.0, None)
+    assert "max_cost" in rule.check(4, 0, 20.0, None)
+
+
+def test_stop_rule_validation():
+    with pytest.raises(ValueError, match="eps_kld"):
+        StopRule(eps_kld=-1)
+    with pytest.raises(ValueError, match="max_real"):
+        StopRule(max_real=-2)
+    assert StopRule.from_dict(StopRule(eps_kld=0.01).to_dict()) == StopRule(eps_kld=0.01)
