@@ -3,11 +3,18 @@
 Only numpy and scipy are used here; no I/O, no simulator.
 """
 
+from mfgait.bo.gp import MultiFidelityGP, robust_cholesky
+from mfgait.bo.kernels import RQ, SE, MultiFidelityKernel
 from mfgait.bo.propose import METHODS, SOURCES, ModelSpec, Proposal, propose, recommend
 from mfgait.bo.random_search import random_search_step
 from mfgait.bo.stopping import StopRule, kld_filter, kld_filter_update
 
 __all__ = [
+    "SE",
+    "RQ",
+    "MultiFidelityKernel",
+    "MultiFidelityGP",
+    "robust_cholesky",
     "METHODS",
     "SOURCES",
     "ModelSpec",

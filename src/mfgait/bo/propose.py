@@ -12,52 +12,15 @@ Methods (``METHODS``):
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
-from typing import Any
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from mfgait.bo.random_search import random_search_step
+from mfgait.bo.spec import ModelSpec
 
 METHODS = ("mfes", "es", "ei", "random")
 SOURCES = ("sim", "real")
-
-
-@dataclass
-class ModelSpec:
-    """Hyperparameters of the multi-fidelity GP (JSON-able).
-
-    ``lengthscales=None`` means the thesis default width/8 per dimension (Sec. 5.2).
-    ``std_sim`` and ``std_err`` are the signal std of k_sim and k_eps; see :meth:`from_thesis`
-    for the (s_tot, kappa) parametrization (5.13).
-    """
-
-    kernel: str = "rq"
-    lengthscales: list[float] | None = None
-    alpha: float = 0.25
-    std_sim: float = 6.0
-    std_err: float = 8.0
-    mean_sim: float = 0.0
-    mean_err: float = 0.0
-    noise_sim: float = 0.1
-    noise_real: float = 1.0
-    fit: bool = False
-
-    @classmethod
-    def from_thesis(cls, s_tot: float, kappa: float, **kw: Any) -> ModelSpec:
-        """s_sim = kappa s_tot, s_eps = s_tot sqrt(1 - kappa^2) (5.13)."""
-        if not s_tot > 0:
-            raise ValueError(f"s_tot must be > 0, got {s_tot}")
-        if not 0.0 <= kappa <= 1.0:
-            raise ValueError(f"kappa must be in [0, 1], got {kappa}")
-        return cls(std_sim=kappa * s_tot, std_err=s_tot * float(np.sqrt(1.0 - kappa**2)), **kw)
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict) -> ModelSpec:
-        return cls(**d)
 
 
 @dataclass

@@ -1,0 +1,116 @@
+"""Stationary covariance functions and the multi-fidelity kernel (thesis Sec. 4.2, 4.4).
+
+Both kernels use one lengthscale per input dimension (ARD): the scaled squared distance is
+``r2 = sum_j ((x_j - x'_j) / l_j)^2``, i.e. the matrix ``l^-1`` of (4.14)/(4.15) is read as
+``diag(l)^-2`` (the usual GPML / scikit-learn convention, so ``l`` is in the units of the input).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def _as_2d(X: np.ndarray, d: int) -> np.ndarray:
+    return np.asarray(X, dtype=float).reshape(-1, d)
+
+
+@dataclass
+class StationaryKernel:
+    """Base of SE and RQ: per-dimension lengthscales and a signal std (``std**2`` is sigma^2)."""
+
+    lengthscales: np.ndarray
+    std: float
+
+    def __post_init__(self) -> None:
+        self.lengthscales = np.atleast_1d(np.asarray(self.lengthscales, dtype=float)).copy()
+        self.std = float(self.std)
+        if not np.all(np.isfinite(self.lengthscales)) or np.any(self.lengthscales <= 0):
+            raise ValueError(f"kernel lengthscales must be finite and > 0, got {self.lengthscales.tolist()}")
+        if not (np.isfinite(self.std) and self.std >= 0):
+            raise ValueError(f"kernel std must be finite and >= 0, got {self.std}")
+
+    @property
+    def dim(self) -> int:
+        return int(self.lengthscales.size)
+
+    @property
+    def variance(self) -> float:
+        return self.std**2
+
+    def sqdist(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+        """Scaled squared distances r2 (n_a, n_b), clipped at 0 against round-off."""
+        A = _as_2d(A, self.dim) / self.lengthscales
+        B = _as_2d(B, self.dim) / self.lengthscales
+        if A.shape[0] * B.shape[0] * A.shape[1] <= 4_000_000:  # exact differences (duplicates give exactly 0)
+            diff = A[:, None, :] - B[None, :, :]
+            return np.einsum("ijk,ijk->ij", diff, diff)
+        r2 = (A * A).sum(1)[:, None] + (B * B).sum(1)[None, :] - 2.0 * A @ B.T
+        return np.maximum(r2, 0.0)
+
+    def profile(self, r2: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def __call__(self, A: np.ndarray, B: np.ndarray | None = None) -> np.ndarray:
+        """Covariance matrix k(A, B) of shape (n_a, n_b)."""
+        B = A if B is None else B
+        return self.variance * self.profile(self.sqdist(A, B))
+
+    def diag(self, A: np.ndarray) -> np.ndarray:
+        """k(a, a) for each row of A (stationary: sigma^2)."""
+        return np.full(_as_2d(A, self.dim).shape[0], self.variance)
+
+
+@dataclass
+class SE(StationaryKernel):
+    """Squared exponential kernel (4.14): ``sigma^2 exp(-r2 / 2)``."""
+
+    def profile(self, r2: np.ndarray) -> np.ndarray:
+        return np.exp(-0.5 * r2)
+
+
+@dataclass
+class RQ(StationaryKernel):
+    """Rational quadratic kernel (4.15): ``sigma^2 (1 + r2 / (2 alpha))^-alpha``."""
+
+    alpha: float = 0.25
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.alpha = float(self.alpha)
+        if not (np.isfinite(self.alpha) and self.alpha > 0):
+            raise ValueError(f"RQ alpha must be finite and > 0, got {self.alpha}")
+
+    def profile(self, r2: np.ndarray) -> np.ndarray:
+        return np.power(1.0 + r2 / (2.0 * self.alpha), -self.alpha)
+
+
+def make_kernel(name: str, lengthscales: np.ndarray, std: float, alpha: float = 0.25) -> StationaryKernel:
+    """Kernel by name (``"se"`` or ``"rq"``)."""
+    key = name.lower()
+    if key == "se":
+        return SE(lengthscales, std)
+    if key == "rq":
+        return RQ(lengthscales, std, alpha)
+    raise ValueError(f"unknown kernel {name!r}; choose 'se' or 'rq'")
+
+
+@dataclass
+class MultiFidelityKernel:
+    """The MF-ES kernel (4.20): ``k((t,d),(t',d')) = k_sim(t,t') + d d' k_eps(t,t')``, d = 1 real, 0 sim."""
+
+    kernel_sim: StationaryKernel
+    kernel_err: StationaryKernel
+
+    def __call__(self, A: np.ndarray, da: np.ndarray, B: np.ndarray, db: np.ndarray) -> np.ndarray:
+        da = np.asarray(da, dtype=float).reshape(-1)
+        db = np.asarray(db, dtype=float).reshape(-1)
+        K = self.kernel_sim(A, B)
+        if np.any(da) and np.any(db):
+            K = K + np.outer(da, db) * self.kernel_err(A, B)
+        return K
+
+    def diag(self, A: np.ndarray, da: np.ndarray) -> np.ndarray:
+        da = np.asarray(da, dtype=float).reshape(-1)
+        return self.kernel_sim.diag(A) + da * da * self.kernel_err.diag(A)

@@ -1,0 +1,78 @@
+"""``ModelSpec``: the JSON-able hyperparameters of the multi-fidelity GP (thesis Sec. 5.2)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+import numpy as np
+
+from mfgait.bo.gp import MultiFidelityGP
+from mfgait.bo.kernels import make_kernel
+
+
+@dataclass
+class ModelSpec:
+    """Hyperparameters of the multi-fidelity GP (JSON-able).
+
+    ``lengthscales=None`` means the thesis default width/8 per dimension (Sec. 5.2); the same
+    lengthscales and ``alpha`` are used for k_sim and k_eps. ``std_sim`` and ``std_err`` are the signal
+    std of k_sim and k_eps; see :meth:`from_thesis` for the (s_tot, kappa) parametrization (5.13).
+    ``fit=True`` replaces the fixed hyperparameters by a MAP fit at every proposal
+    (:func:`mfgait.bo.hyperfit.fit_map`); off by default as in the thesis.
+    """
+
+    kernel: str = "rq"
+    lengthscales: list[float] | None = None
+    alpha: float = 0.25
+    std_sim: float = 6.0
+    std_err: float = 8.0
+    mean_sim: float = 0.0
+    mean_err: float = 0.0
+    noise_sim: float = 0.1
+    noise_real: float = 1.0
+    fit: bool = False
+
+    @classmethod
+    def from_thesis(cls, s_tot: float, kappa: float, **kw: Any) -> ModelSpec:
+        """s_sim = kappa s_tot, s_eps = s_tot sqrt(1 - kappa^2) (5.13)."""
+        if not s_tot > 0:
+            raise ValueError(f"s_tot must be > 0, got {s_tot}")
+        if not 0.0 <= kappa <= 1.0:
+            raise ValueError(f"kappa must be in [0, 1], got {kappa}")
+        return cls(std_sim=kappa * s_tot, std_err=s_tot * float(np.sqrt(1.0 - kappa**2)), **kw)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> ModelSpec:
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ValueError(f"unknown model spec field(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+        return cls(**d)
+
+    def resolved_lengthscales(self, bounds: np.ndarray) -> np.ndarray:
+        """The lengthscales, or width/8 per dimension when unset (Sec. 5.2)."""
+        bounds = np.asarray(bounds, dtype=float)
+        if self.lengthscales is None:
+            return (bounds[:, 1] - bounds[:, 0]) / 8.0
+        ls = np.asarray(self.lengthscales, dtype=float).reshape(-1)
+        if ls.size == 1:
+            ls = np.full(bounds.shape[0], float(ls[0]))
+        if ls.size != bounds.shape[0]:
+            raise ValueError(f"model spec has {ls.size} lengthscales for {bounds.shape[0]} dimensions")
+        return ls
+
+    def build_gp(self, bounds: np.ndarray) -> MultiFidelityGP:
+        """An unfitted :class:`MultiFidelityGP` with these hyperparameters."""
+        ls = self.resolved_lengthscales(bounds)
+        return MultiFidelityGP(
+            make_kernel(self.kernel, ls, self.std_sim, self.alpha),
+            make_kernel(self.kernel, ls, self.std_err, self.alpha),
+            mean_sim=self.mean_sim,
+            mean_err=self.mean_err,
+            noise_sim=self.noise_sim,
+            noise_real=self.noise_real,
+        )
