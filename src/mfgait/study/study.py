@@ -1,0 +1,538 @@
+"""The persistent ask/tell ``Study`` (Optuna's vocabulary) on one SQLite file.
+
+A loop looks like::
+
+    study = Study.create("runs/walk.db", {"FootAngleY.P": (0, 1), ...}, {"sim": 1.0, "real": 3.0})
+    while study.should_stop() is None:
+        trial = study.ask()
+        study.tell(trial, evaluate(trial.params, trial.source))
+
+The study holds no model state: every ``ask`` rebuilds the history (X, delta, y) from the *complete*
+trials in storage and calls :func:`mfgait.bo.propose` with ``rng = default_rng([seed, k])`` where ``k``
+is the number the new trial will get. So a study reopened after a crash proposes exactly what an
+uninterrupted run would, and the same seed with the same history gives the same next proposal.
+
+Pending trials: a trial handed out by ``ask`` and never told (state ``running``) survives a restart
+and is listed by :meth:`Study.pending`. ``ask()`` never drops it silently: while one exists, ``ask()``
+returns the oldest pending trial again (the caller re-runs it, or calls :meth:`Study.abandon`).
+``ask(new=True)`` skips that rule, for callers that evaluate several trials at once. Enqueued points
+(state ``waiting``, from :meth:`Study.enqueue`) are handed out by ``ask`` before any new proposal.
+
+Every write (ask, enqueue, tell, fail, abandon, a recorded stop) is one transaction committed before
+the call returns; invalid input raises before anything is written, so a refused call leaves the
+stored study unchanged.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import numbers
+import time
+from collections.abc import Mapping
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mfgait.bo import METHODS, SOURCES, ModelSpec, StopRule, kld_filter_update, propose, recommend
+from mfgait.errors import StorageError, TrialStateError
+from mfgait.study import storage
+from mfgait.study.trial import StudyInputError, Trial, TrialState
+
+_ORIGIN_PROPOSED = "proposed"
+_ORIGIN_USER = "user"
+_ORIGIN_ENQUEUED = "enqueued"
+
+
+def _now() -> str:
+    return datetime.now(UTC).isoformat(timespec="microseconds")
+
+
+def _jsonable(obj: Any) -> Any:
+    """Plain Python (lists, floats, dicts with str keys) for JSON storage of proposal info."""
+    if isinstance(obj, Mapping):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.bool_ | bool):
+        return bool(obj)
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.floating):
+        return float(obj)
+    return obj
+
+
+def _check_json(obj: Any, what: str, path: Path) -> str:
+    try:
+        return storage.dumps(obj)
+    except (TypeError, ValueError) as exc:
+        raise StudyInputError(f"{path}: {what} must be JSON-serializable ({exc})") from exc
+
+
+def _validate_params(params: Any) -> list[tuple[str, float, float]]:
+    if isinstance(params, Mapping):
+        items = list(params.items())
+    else:
+        try:
+            items = [(p[0], (p[1], p[2])) if len(p) == 3 else (p[0], p[1]) for p in params]
+        except (TypeError, IndexError) as exc:
+            raise StudyInputError(f"study params must be a mapping name -> (low, high), got {params!r}") from exc
+    if not items:
+        raise StudyInputError("study params: at least one parameter is needed")
+    out: list[tuple[str, float, float]] = []
+    seen: set[str] = set()
+    for name, rng in items:
+        if not isinstance(name, str) or not name:
+            raise StudyInputError(f"study params: parameter names must be non-empty strings, got {name!r}")
+        if name in seen:
+            raise StudyInputError(f"study params: duplicate parameter name {name!r}")
+        seen.add(name)
+        try:
+            low, high = (float(v) for v in rng)
+        except (TypeError, ValueError) as exc:
+            raise StudyInputError(f"study params: {name!r} needs (low, high), got {rng!r}") from exc
+        if not (math.isfinite(low) and math.isfinite(high) and low < high):
+            raise StudyInputError(f"study params: {name!r} needs finite low < high, got ({low}, {high})")
+        out.append((name, low, high))
+    return out
+
+
+def _validate_sources(sources: Any) -> dict[str, float]:
+    if not isinstance(sources, Mapping) or not sources:
+        raise StudyInputError(f"study sources must be a mapping source -> cost, e.g. {{'sim': 1, 'real': 3}}, "
+                              f"got {sources!r}")
+    out: dict[str, float] = {}
+    for src in SOURCES:  # canonical order
+        if src not in sources:
+            continue
+        cost = sources[src]
+        if isinstance(cost, bool) or not isinstance(cost, numbers.Real) or not (
+            math.isfinite(float(cost)) and float(cost) > 0
+        ):
+            raise StudyInputError(f"study sources: cost of {src!r} must be a finite number > 0, got {cost!r}")
+        out[src] = float(cost)
+    unknown = [s for s in sources if s not in SOURCES]
+    if unknown:
+        raise StudyInputError(f"study sources: unknown source {unknown[0]!r}; sources are {', '.join(SOURCES)}")
+    if "real" not in out:
+        raise StudyInputError("study sources: the 'real' source (the target) is required")
+    return out
+
+
+class Study:
+    """A persistent ask/tell optimization study. Use :meth:`create` or :meth:`load`, not the constructor."""
+
+    def __init__(self, path: Path, conn: Any) -> None:
+        self.path = path
+        self._conn = conn
+        meta = storage.read_meta(conn, path)
+        try:
+            self.name: str = str(meta["name"])
+            self.method: str = str(meta["method"])
+            self._params: list[tuple[str, float, float]] = [(str(n), float(lo), float(hi)) for n, lo, hi in
+                                                            meta["params"]]
+            self.sources: dict[str, float] = {str(k): float(v) for k, v in meta["sources"].items()}
+            self.model: ModelSpec = ModelSpec.from_dict(meta["model"])
+            self.stop: StopRule = StopRule.from_dict(meta["stop"])
+            self.seed: int = int(meta["seed"])
+            self.options: dict = dict(meta.get("options") or {})
+            self.created: str = str(meta["created"])
+        except (KeyError, TypeError, ValueError) as exc:
+            conn.close()
+            raise StorageError(f"{path}: the study's meta table is incomplete or invalid ({exc!r})") from exc
+
+    # ------------------------------------------------------------------ creation and opening
+    @classmethod
+    def create(
+        cls,
+        path: str | Path,
+        params: Mapping[str, tuple[float, float]],
+        sources: Mapping[str, float],
+        method: str = "mfes",
+        model: ModelSpec | dict | None = None,
+        stop: StopRule | dict | None = None,
+        seed: int = 0,
+        options: dict | None = None,
+        name: str | None = None,
+    ) -> Study:
+        """Create a new study file at ``path`` (it must not exist).
+
+        params: ordered mapping name -> (low, high); sources: {"sim": u_sim, "real": u_real} with the costs
+        u_i > 0 of MF-ES (4.21) ("real" is required, "sim" optional); method: one of ``mfgait.bo.METHODS``;
+        model: GP hyperparameters (``ModelSpec`` or its dict; default ``ModelSpec()``); stop: termination
+        criteria (``StopRule`` or its dict; default: none); seed: base of the proposals' random streams;
+        options: passed to ``mfgait.bo.propose`` unchanged (JSON-able).
+        """
+        path = Path(path)
+        plist = _validate_params(params)
+        srcs = _validate_sources(sources)
+        if method not in METHODS:
+            raise StudyInputError(f"study method {method!r} is unknown; choose one of {', '.join(METHODS)}")
+        try:
+            spec = model if isinstance(model, ModelSpec) else ModelSpec.from_dict(dict(model or {}))
+            rule = stop if isinstance(stop, StopRule) else StopRule.from_dict(dict(stop or {}))
+        except (TypeError, ValueError) as exc:
+            raise StudyInputError(f"study model/stop settings are invalid: {exc}") from exc
+        if spec.lengthscales is not None and len(spec.lengthscales) != len(plist):
+            raise StudyInputError(
+                f"study model: {len(spec.lengthscales)} lengthscales for {len(plist)} parameters"
+            )
+        if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
+            raise StudyInputError(f"study seed must be a non-negative integer, got {seed!r}")
+        opts = dict(options or {})
+        _check_json(opts, "study options", path)
+        meta = {
+            "name": name if name is not None else path.stem,
+            "method": method,
+            "params": [[n, lo, hi] for n, lo, hi in plist],
+            "sources": srcs,
+            "model": _jsonable(spec.to_dict()),
+            "stop": _jsonable(rule.to_dict()),
+            "seed": int(seed),
+            "options": opts,
+            "created": _now(),
+            "stop_reason": None,
+        }
+        conn = storage.create_database(path, meta)
+        return cls(path, conn)
+
+    @classmethod
+    def load(cls, path: str | Path) -> Study:
+        """Open an existing study; its history, pending trials and settings come from the file."""
+        path = Path(path)
+        return cls(path, storage.open_database(path))
+
+    def close(self) -> None:
+        self._conn.close()
+
+    def __enter__(self) -> Study:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"Study({str(self.path)!r}, method={self.method!r}, trials={self._count()})"
+
+    # ------------------------------------------------------------------ read access
+    @property
+    def param_names(self) -> list[str]:
+        return [n for n, _, _ in self._params]
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """(d, 2) array of (low, high) in parameter order."""
+        return np.array([[lo, hi] for _, lo, hi in self._params], dtype=float)
+
+    @property
+    def stop_reason(self) -> str | None:
+        """Why the study stopped (recorded by :meth:`should_stop`), or ``None``."""
+        row = self._conn.execute("SELECT value FROM meta WHERE key = 'stop_reason'").fetchone()
+        return None if row is None else json.loads(row["value"])
+
+    def _rows(self, where: str = "", args: tuple = ()) -> list[Trial]:
+        sql = "SELECT * FROM trials " + where + " ORDER BY number"
+        return [Trial.from_row(r) for r in self._conn.execute(sql, args)]
+
+    def _count(self) -> int:
+        return int(self._conn.execute("SELECT COUNT(*) FROM trials").fetchone()[0])
+
+    @property
+    def trials(self) -> list[Trial]:
+        """All trials, by number."""
+        return self._rows()
+
+    def trial(self, number: int) -> Trial:
+        rows = self._rows("WHERE number = ?", (int(number),))
+        if not rows:
+            raise TrialStateError(f"{self.path}: no trial number {number} (the study has {self._count()} trials)")
+        return rows[0]
+
+    def pending(self) -> list[Trial]:
+        """Trials asked but never told (state running), oldest first: re-run or abandon them."""
+        return self._rows("WHERE state = ?", (TrialState.RUNNING,))
+
+    def waiting(self) -> list[Trial]:
+        """Enqueued trials not handed out yet, oldest first."""
+        return self._rows("WHERE state = ?", (TrialState.WAITING,))
+
+    def complete_trials(self) -> list[Trial]:
+        return self._rows("WHERE state = ?", (TrialState.COMPLETE,))
+
+    def history(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(X, delta, y) of the complete trials, in trial order: the data the model is built from."""
+        done = self.complete_trials()
+        d = len(self._params)
+        X = np.array([t.x for t in done], dtype=float).reshape(-1, d)
+        delta = np.array([t.delta for t in done], dtype=int)
+        y = np.array([t.value for t in done], dtype=float)
+        return X, delta, y
+
+    def best_real(self) -> Trial | None:
+        """The complete real trial with the lowest cost (the first one on ties), or ``None``."""
+        best: Trial | None = None
+        for t in self.complete_trials():
+            if t.source == "real" and (best is None or t.value < best.value):
+                best = t
+        return best
+
+    def total_cost(self) -> float:
+        """Sum of the source costs u_i over the complete trials."""
+        return float(sum(self.sources[t.source] for t in self.complete_trials()))
+
+    def last_kld_filtered(self) -> float | None:
+        for t in reversed(self.complete_trials()):
+            if t.info.get("kld_filtered") is not None:
+                return float(t.info["kld_filtered"])
+        return None
+
+    def should_stop(self) -> str | None:
+        """The stored stop rule's reason to stop now, or ``None``; a reason is recorded as ``stop_reason``.
+
+        n_iter = complete trials, n_real = complete real trials, total cost = sum of u_i over complete trials,
+        KLD = the filtered KLD (5.14), (5.15) of the last complete trial that has one.
+        """
+        done = self.complete_trials()
+        n_real = sum(1 for t in done if t.source == "real")
+        cost = float(sum(self.sources[t.source] for t in done))
+        kld = None
+        for t in reversed(done):
+            if t.info.get("kld_filtered") is not None:
+                kld = float(t.info["kld_filtered"])
+                break
+        reason = self.stop.check(len(done), n_real, cost, kld)
+        if reason is not None and self.stop_reason != reason:
+            with storage.write_transaction(self._conn, self.path) as c:
+                c.execute("UPDATE meta SET value = ? WHERE key = 'stop_reason'", (storage.dumps(reason),))
+        return reason
+
+    # ------------------------------------------------------------------ validation helpers
+    def _check_point(self, params: Any, source: Any) -> tuple[dict[str, float], str]:
+        if not isinstance(source, str) or source not in self.sources:
+            raise StudyInputError(
+                f"{self.path}: unknown source {source!r}; this study's sources are {', '.join(self.sources)}"
+            )
+        if not isinstance(params, Mapping):
+            raise StudyInputError(f"{self.path}: params must be a mapping name -> value, got {params!r}")
+        names = self.param_names
+        unknown = [k for k in params if k not in names]
+        if unknown:
+            raise StudyInputError(f"{self.path}: unknown parameter {unknown[0]!r}; parameters are {', '.join(names)}")
+        missing = [n for n in names if n not in params]
+        if missing:
+            raise StudyInputError(f"{self.path}: parameter {missing[0]!r} is missing")
+        out: dict[str, float] = {}
+        for n, lo, hi in self._params:
+            v = params[n]
+            if isinstance(v, bool) or not isinstance(v, numbers.Real):
+                raise StudyInputError(f"{self.path}: parameter {n!r} must be a number, got {v!r}")
+            fv = float(v)
+            if not math.isfinite(fv) or not lo <= fv <= hi:
+                raise StudyInputError(f"{self.path}: parameter {n!r} = {fv!r} is outside its bounds [{lo}, {hi}]")
+            out[n] = fv
+        return out, source
+
+    def _default_source(self, source: str | None) -> str:
+        if source is not None:
+            return source
+        if len(self.sources) == 1:
+            return next(iter(self.sources))
+        raise StudyInputError(f"{self.path}: say which source to evaluate ({', '.join(self.sources)})")
+
+    def _resolve(self, trial_or_number: Trial | int) -> Trial:
+        number = trial_or_number.number if isinstance(trial_or_number, Trial) else trial_or_number
+        if isinstance(number, bool) or not isinstance(number, numbers.Integral):
+            raise TrialStateError(f"{self.path}: a trial number must be an integer, got {number!r}")
+        return self.trial(int(number))
+
+    def _insert(self, c: Any, number: int, state: str, source: str, params: dict, origin: str, info: dict) -> None:
+        now = _now()
+        c.execute(
+            "INSERT INTO trials (number, state, source, params, origin, created, started, info) "
+            "VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+            (number, state, source, storage.dumps(params), origin, now,
+             now if state == TrialState.RUNNING else None, storage.dumps(info)),
+        )
+
+    def _next_number(self) -> int:
+        row = self._conn.execute("SELECT MAX(number) FROM trials").fetchone()
+        return 0 if row[0] is None else int(row[0]) + 1
+
+    # ------------------------------------------------------------------ ask / enqueue
+    def enqueue(self, params: Mapping[str, float], source: str | None = None) -> Trial:
+        """Queue a user-chosen point (initial design, calibration); ``ask`` hands it out before proposing."""
+        p, src = self._check_point(params, self._default_source(source))
+        with storage.write_transaction(self._conn, self.path) as c:
+            number = self._next_number()
+            self._insert(c, number, TrialState.WAITING, src, p, _ORIGIN_ENQUEUED, {"origin": _ORIGIN_ENQUEUED})
+        return self.trial(number)
+
+    def ask(self, params: Mapping[str, float] | None = None, source: str | None = None, *, new: bool = False) -> Trial:
+        """The next trial to evaluate (state running, committed before return).
+
+        With ``params`` (and ``source`` if the study has two sources): that user-chosen point. Otherwise, in
+        this order: the oldest pending (asked, never told) trial again unless ``new=True``; the oldest
+        enqueued trial; a new proposal of the study's method from the complete trials.
+        """
+        if params is not None:
+            p, src = self._check_point(params, self._default_source(source))
+            with storage.write_transaction(self._conn, self.path) as c:
+                number = self._next_number()
+                self._insert(c, number, TrialState.RUNNING, src, p, _ORIGIN_USER, {"origin": _ORIGIN_USER})
+            return self.trial(number)
+        if source is not None:
+            raise StudyInputError(f"{self.path}: ask(source=...) needs params too (the method picks the source)")
+        if not new:
+            pend = self.pending()
+            if pend:
+                return pend[0]
+        wait = self.waiting()
+        if wait:
+            with storage.write_transaction(self._conn, self.path) as c:
+                c.execute("UPDATE trials SET state = ?, started = ? WHERE number = ? AND state = ?",
+                          (TrialState.RUNNING, _now(), wait[0].number, TrialState.WAITING))
+            return self.trial(wait[0].number)
+        return self._ask_proposal()
+
+    def _ask_proposal(self) -> Trial:
+        number = self._next_number()
+        done = self.complete_trials()
+        d = len(self._params)
+        X = np.array([t.x for t in done], dtype=float).reshape(-1, d)
+        delta = np.array([t.delta for t in done], dtype=int)
+        y = np.array([t.value for t in done], dtype=float)
+        bounds = self.bounds
+        t0 = time.perf_counter()
+        prop = propose(self.method, bounds, dict(self.sources), self.model, X, delta, y,
+                       np.random.default_rng([self.seed, number]), dict(self.options))
+        t_prop = time.perf_counter() - t0
+        x = np.asarray(prop.x, dtype=float).reshape(-1)
+        if x.shape != (d,) or not np.all(np.isfinite(x)):
+            raise RuntimeError(f"method {self.method!r} proposed an invalid point {x!r}")
+        width = bounds[:, 1] - bounds[:, 0]
+        if np.any(x < bounds[:, 0] - 1e-9 * width) or np.any(x > bounds[:, 1] + 1e-9 * width):
+            raise RuntimeError(f"method {self.method!r} proposed {x!r}, outside the bounds {bounds.tolist()}")
+        x = np.clip(x, bounds[:, 0], bounds[:, 1])
+        if prop.source not in self.sources:
+            raise RuntimeError(f"method {self.method!r} proposed source {prop.source!r}, not one of {self.sources}")
+        t0 = time.perf_counter()
+        rec, rec_err = self._recommendation(X, delta, y, number)
+        t_rec = time.perf_counter() - t0
+        raw = prop.info.get("dH_selected")
+        prev = None
+        for t in reversed(done):
+            if t.info.get("kld_filtered") is not None:
+                prev = float(t.info["kld_filtered"])
+                break
+        kld_f = None
+        if raw is not None and math.isfinite(float(raw)):
+            kld_f = kld_filter_update(prev, float(raw), self.stop.v)
+        info = _jsonable(dict(prop.info))
+        info.update({
+            "origin": _ORIGIN_PROPOSED,
+            "method": self.method,
+            "rng_key": [self.seed, number],
+            "n_history": int(len(y)),
+            "kld_raw": None if raw is None else float(raw),
+            "kld_filtered": kld_f,
+            "recommendation": _jsonable(rec),
+            "recommendation_error": rec_err,
+            "seconds_propose": t_prop,
+            "seconds_recommend": t_rec,
+        })
+        params = {n: float(v) for n, v in zip(self.param_names, x, strict=True)}
+        with storage.write_transaction(self._conn, self.path) as c:
+            if self._next_number() != number:
+                raise StorageError(f"{self.path}: another process wrote to the study during ask(); one writer only")
+            self._insert(c, number, TrialState.RUNNING, prop.source, params, _ORIGIN_PROPOSED, info)
+        return self.trial(number)
+
+    def _recommendation(self, X: np.ndarray, delta: np.ndarray, y: np.ndarray, number: int
+                        ) -> tuple[dict | None, str | None]:
+        """The recommendation from this history: Random Search's is its best observed real point
+        (theta_best of Algorithm 1); the GP methods' is :func:`mfgait.bo.recommend`."""
+        real = delta == 1
+        if self.method == "random":
+            if not np.any(real):
+                return None, "no real observation yet"
+            i = int(np.flatnonzero(real)[np.argmin(y[real])])
+            return {"x": X[i].tolist(), "mean": None, "std": None,
+                    "best_observed_x": X[i].tolist(), "best_observed_y": float(y[i])}, None
+        try:
+            rec = recommend(self.bounds, self.model, X, delta, y, np.random.default_rng([self.seed, number, 1]))
+        except NotImplementedError as exc:
+            return None, f"not available: {exc}"
+        return dict(rec), None
+
+    def recommend(self) -> dict | None:
+        """The recommendation from all complete trials now (what the next ``ask`` would store)."""
+        X, delta, y = self.history()
+        rec, _ = self._recommendation(X, delta, y, self._next_number())
+        return None if rec is None else _jsonable(rec)
+
+    # ------------------------------------------------------------------ tell / fail / abandon
+    def _finish(self, trial_or_number: Trial | int, state: str, value: float | None, reason: str | None,
+                user_attrs: dict | None, raw: Any) -> Trial:
+        t = self._resolve(trial_or_number)
+        if t.state not in TrialState.OPEN:
+            told = f"told cost {t.value!r}" if t.state == TrialState.COMPLETE else f"finished as {t.state}"
+            raise TrialStateError(f"{self.path}: trial {t.number} is already {told}; it cannot be changed")
+        attrs_text = None
+        if user_attrs is not None:
+            if not isinstance(user_attrs, Mapping) or not all(isinstance(k, str) for k in user_attrs):
+                raise StudyInputError(f"{self.path}: user_attrs must be a mapping with string keys, got {user_attrs!r}")
+            attrs_text = _check_json(dict(t.user_attrs) | _jsonable(dict(user_attrs)), "user_attrs", self.path)
+        raw_text = None if raw is None else _check_json(_jsonable(raw), "raw", self.path)
+        with storage.write_transaction(self._conn, self.path) as c:
+            cur = c.execute(
+                "UPDATE trials SET state = ?, value = ?, reason = ?, finished = ?, "
+                "started = COALESCE(started, ?), user_attrs = COALESCE(?, user_attrs), raw = COALESCE(?, raw) "
+                "WHERE number = ? AND state IN (?, ?)",
+                (state, value, reason, _now(), _now(), attrs_text, raw_text, t.number, *TrialState.OPEN),
+            )
+            if cur.rowcount != 1:
+                raise TrialStateError(f"{self.path}: trial {t.number} was finished by another writer")
+        return self.trial(t.number)
+
+    def tell(self, trial_or_number: Trial | int, cost: float, *, user_attrs: dict | None = None,
+             raw: Any = None) -> Trial:
+        """Record the cost of a running (or waiting) trial; committed before return.
+
+        user_attrs: extra JSON data kept with the trial (merged into existing ones), e.g. ``fell``, the
+        costs of the single runs of an averaged trial, a log file path. raw: any JSON-able raw result.
+        """
+        if isinstance(cost, bool) or not isinstance(cost, numbers.Real):
+            raise StudyInputError(f"{self.path}: the cost must be a real number, got {cost!r}")
+        value = float(cost)
+        if not math.isfinite(value):
+            raise StudyInputError(
+                f"{self.path}: the cost must be finite, got {value!r} (use fail() for a failed trial)"
+            )
+        return self._finish(trial_or_number, TrialState.COMPLETE, value, None, user_attrs, raw)
+
+    def fail(self, trial_or_number: Trial | int, reason: str = "", *, user_attrs: dict | None = None) -> Trial:
+        """Mark a trial as failed (no cost; it does not enter the model)."""
+        return self._finish(trial_or_number, TrialState.FAIL, None, str(reason), user_attrs, None)
+
+    def abandon(self, trial_or_number: Trial | int, reason: str = "") -> Trial:
+        """Give up a waiting or pending trial (e.g. one left over by a crash that will not be re-run)."""
+        return self._finish(trial_or_number, TrialState.ABANDONED, None, str(reason), None, None)
+
+    def add_trial(self, params: Mapping[str, float], source: str | None, cost: float, *,
+                  user_attrs: dict | None = None) -> Trial:
+        """Add an already evaluated point as a complete trial in one transaction (import of old data)."""
+        p, src = self._check_point(params, self._default_source(source))
+        if isinstance(cost, bool) or not isinstance(cost, numbers.Real) or not math.isfinite(float(cost)):
+            raise StudyInputError(f"{self.path}: the cost must be a finite real number, got {cost!r}")
+        attrs = _check_json(_jsonable(dict(user_attrs or {})), "user_attrs", self.path)
+        with storage.write_transaction(self._conn, self.path) as c:
+            number = self._next_number()
+            self._insert(c, number, TrialState.RUNNING, src, p, _ORIGIN_USER, {"origin": _ORIGIN_USER})
+            c.execute("UPDATE trials SET state = ?, value = ?, finished = ?, user_attrs = ? WHERE number = ?",
+                      (TrialState.COMPLETE, float(cost), _now(), attrs, number))
+        return self.trial(number)
