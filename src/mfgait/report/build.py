@@ -1,0 +1,146 @@
+"""Build a study report: figures, ``summary.json`` and ``index.html`` in one directory.
+
+:func:`build_report` works on a study in progress and on an empty one: figures that need data say so in the
+image instead of failing, and the page tells how many trials there are.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from mfgait.report import figures as F
+from mfgait.report.data import StudyData
+from mfgait.report.html import write_index
+from mfgait.report.posterior import posterior_snapshot, snapshot_iterations
+from mfgait.report.series import cumulative_counts, kld_series, summarize
+
+MIN_FOR_SURFACES = 1
+
+
+@dataclass
+class Report:
+    out: Path
+    figures: dict[str, Path] = field(default_factory=dict)
+    summary: dict = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+
+def study_recommendation(data: StudyData) -> dict | None:
+    """The study's recommendation, recomputed from the stored trials.
+
+    Random Search (Algorithm 1) returns its best real point; the GP methods the minimizer of the real-source
+    posterior mean (``mfgait.bo.recommend``), falling back to the recommendation stored with the last trial.
+    """
+    X, delta, y = data.arrays()
+    real = delta == 1
+    if data.method == "random":
+        if not real.any():
+            return None
+        i = int(np.argmin(np.where(real, y, np.inf)))
+        return {"x": X[i].tolist(), "mean": None, "std": None, "best_observed_x": X[i].tolist(),
+                "best_observed_y": float(y[i]), "origin": "best real trial (Random Search)"}
+    if len(y):
+        from mfgait.bo import recommend
+
+        try:
+            rec = recommend(np.asarray(data.bounds), data.spec, X, delta, y, np.random.default_rng(0))
+        except NotImplementedError:
+            rec = None
+        if rec is not None:
+            rec = {k: (np.asarray(v).tolist() if isinstance(v, np.ndarray) else v) for k, v in rec.items()}
+            rec["origin"] = "posterior-mean minimizer recomputed from the stored trials"
+            return rec
+    for t in sorted(data.trials, key=lambda t: t.number, reverse=True):
+        stored = t.info.get("recommendation")
+        if isinstance(stored, dict) and stored.get("x") is not None:
+            return dict(stored, origin=f"stored with trial {t.number}")
+    return None
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, float | np.floating):
+        f = float(obj)
+        return f if math.isfinite(f) else None
+    return obj
+
+
+def build_report(
+    data: StudyData,
+    out: str | Path,
+    snapshots: int = 5,
+    kld_threshold: float | None = None,
+    resolution: int = 35,
+    progress=None,
+) -> Report:
+    """Write every figure of the report, ``summary.json`` and ``index.html`` into ``out``."""
+    say = progress or (lambda msg: print(msg, file=sys.stderr))
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    rep = Report(out=out)
+    n_done = len(data.complete())
+    if n_done < 3:
+        rep.notes.append(
+            f"The study has {len(data.trials)} trial(s), {n_done} complete: the figures are mostly empty so far."
+        )
+
+    rec = study_recommendation(data)
+    summary = summarize(data, rec)
+    series = kld_series(data, kld_threshold)
+    counts = cumulative_counts(data.trials)
+
+    say("report: penalty, KLD, evaluations, costs")
+    pen, origin = F.penalty_params(data)
+    rep.figures["penalty"] = F.fig_penalty(out / "penalty.png", pen, origin)
+    rep.figures["kld"] = F.fig_kld(out / "kld.png", series)
+    rep.figures["evaluations"] = F.fig_evaluations(out / "evaluations.png", counts)
+    rep.figures["costs"] = F.fig_costs(out / "costs.png", data)
+    if data.dim == 2 and n_done >= MIN_FOR_SURFACES:
+        iters = snapshot_iterations(n_done, snapshots)
+        say(f"report: GP posterior at iterations {iters}")
+        snaps = [posterior_snapshot(data, k, resolution) for k in iters]
+        rep.figures["posterior_sequence"] = F.fig_posterior_sequence(out / "posterior_sequence.png", data, snaps)
+        rep.figures["posterior_final"] = F.fig_posterior_final(out / "posterior_final.png", data, snaps[-1])
+    elif data.dim == 2:
+        rep.notes.append("No complete trial yet: no GP posterior surfaces.")
+    else:
+        rep.notes.append(f"The study has {data.dim} parameters: GP posterior surfaces are drawn for 2D studies only.")
+
+    rep.summary = _jsonable(
+        {
+            "study": data.path,
+            "method": data.method,
+            "param_names": data.param_names,
+            "bounds": np.asarray(data.bounds).tolist(),
+            "costs": data.costs,
+            **summary.to_dict(),
+            "kld": {
+                "iterations": len(series.raw),
+                "eps": series.eps,
+                "min_iter": series.min_iter,
+                "stop_iteration": series.stop_iteration,
+                "stop_trial_number": series.stop_trial_number,
+                "last_raw": float(series.raw[-1]) if len(series.raw) else None,
+                "last_filtered": float(series.filtered[-1]) if len(series.filtered) else None,
+            },
+            "cumulative": {k: v.tolist() for k, v in counts.items()},
+            "figures": {k: p.name for k, p in rep.figures.items()},
+            "notes": rep.notes,
+        }
+    )
+    (out / "summary.json").write_text(json.dumps(rep.summary, indent=2))
+    write_index(out / "index.html", data, rep.summary, rep.figures)
+    return rep
