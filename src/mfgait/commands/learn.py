@@ -1,0 +1,37 @@
+"""``mfgait learn CONFIG``: run a study to its stop rule (MF-ES over sim and real, or Random Search)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "learn",
+        help="learn gains with MF-ES (or Random Search) over simulation and real trials",
+        description="Run the study of an experiment config to its stop rule. Interrupted (Ctrl-C, kill)? Run the "
+        "same command again: it resumes, re-running a trial that was asked but never told.",
+    )
+    p.add_argument("config", type=Path, help="experiment config (TOML), e.g. examples/foot2d.toml")
+    p.add_argument("--study", type=Path, default=None,
+                   help="study database (default: runs/<name>-<method>.db); created if missing, resumed if present")
+    p.add_argument("--workers", type=int, default=None, help="simulation worker processes (default: [sim] workers)")
+    p.add_argument("--method", choices=("mfes", "random"), default=None,
+                   help="mfes (default from [experiment] method) or random (Random Search, Algorithm 1, rho 0.125, "
+                        "real source only)")
+    p.add_argument("--no-calibration", action="store_true",
+                   help="ignore <config>.calibration.toml and use the config's [model] values")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from mfgait.errors import ConfigError
+    from mfgait.experiment.config import load_config
+    from mfgait.experiment.learn import learn
+
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"--workers {args.workers}: must be >= 1")
+    cfg = load_config(args.config, use_calibration=not args.no_calibration)
+    summary = learn(cfg, study_path=args.study, method=args.method, workers=args.workers)
+    return 1 if summary.aborted else 0

@@ -1,0 +1,1 @@
+"""Experiments: TOML configs, calibration, the learning loop over simulation and real trials."""

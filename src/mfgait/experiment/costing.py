@@ -1,0 +1,88 @@
+"""From trial outcomes to the value a study is told (thesis Sec. 5.1).
+
+Simulation (5.9)/(5.10): the mean (or median, for outliers) of the N trials' integrals of |e_P|, plus
+the penalty nu(theta) (5.6). Real (5.7)/(5.8): one trial's integral plus nu(theta). Both are then
+clipped at J_max = mu_i + psi_J (5.11, 5.12), mu_i the source's prior mean (mu_sim for the
+simulation, mu_sim + mu_eps for the real robot). A trial in which the robot fell ended early, so its
+integral is not comparable: it counts as J_max (the maximum cost) before averaging.
+
+The penalty and the clip are computed by :mod:`mfgait.cost`; this module only composes them.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from mfgait.experiment.config import ExperimentConfig
+from mfgait.robot.outcome import TrialOutcome
+
+
+def penalty(cfg: ExperimentConfig, params: dict[str, float]) -> float:
+    """nu(theta) of Eq. (5.6) for the learned parameters, with the config's s, gamma, lambda, theta_max."""
+    theta = np.array([params[n] for n in cfg.names], dtype=float)
+    c = cfg.cost
+    return _penalty(theta, c.s, c.gamma, c.lam, np.asarray(cfg.theta_max, dtype=float))
+
+
+def _penalty(theta: np.ndarray, s: float, gamma: float, lam: float, theta_max: np.ndarray) -> float:
+    try:
+        from mfgait.cost import penalty as cost_penalty  # the cost engineer's implementation
+    except ImportError:  # pragma: no cover - only while mfgait.cost is being built
+        z = -gamma * (float(np.linalg.norm(theta)) - lam * float(np.linalg.norm(theta_max)))
+        return float(s / (1.0 + math.exp(min(max(z, -700.0), 700.0))))
+    return float(cost_penalty(theta, s=s, gamma=gamma, lam=lam, theta_max=theta_max))
+
+
+def j_max(cfg: ExperimentConfig, source: str) -> float:
+    """J_i,max = mu_i + psi_J (5.11); mu_real = mu_sim + mu_eps is the real source's prior mean."""
+    mu = cfg.model.mu_sim + (cfg.model.mu_eps if source == "real" else 0.0)
+    return float(mu + cfg.cost.psi_j)
+
+
+def clip(value: float, jmax: float) -> float:
+    """J_hat = min(J, J_max) (5.12)."""
+    return float(min(value, jmax))
+
+
+def sim_value(cfg: ExperimentConfig, params: dict[str, float], outcomes: list[TrialOutcome]) -> tuple[float, dict]:
+    """The simulation source's value (5.9/5.10 then 5.12) and what to store with it."""
+    if not outcomes:
+        raise ValueError("no simulated trial to average")
+    jm = j_max(cfg, "sim")
+    nu = penalty(cfg, params)
+    per = []
+    for o in outcomes:
+        if not math.isfinite(o.cost) and not o.fell:
+            raise ValueError(f"simulated trial (seed {o.seed}) gave a non-finite cost {o.cost!r}")
+        per.append(jm - nu if o.fell else float(o.cost))  # a fall counts as J_max once nu is added back
+    avg = float(np.median(per)) if cfg.sim.average == "median" else float(np.mean(per))
+    total = avg + nu
+    value = clip(total, jm)
+    attrs: dict[str, Any] = {
+        "runs": [o.to_dict() for o in outcomes],
+        "run_costs": [float(o.cost) if math.isfinite(o.cost) else None for o in outcomes],
+        "falls": int(sum(o.fell for o in outcomes)),
+        "average": cfg.sim.average,
+        "integral": avg,
+        "penalty": nu,
+        "j_max": jm,
+        "clipped": bool(total > jm),
+    }
+    return value, attrs
+
+
+def real_value(cfg: ExperimentConfig, params: dict[str, float], integral: float | None, fell: bool
+               ) -> tuple[float, dict]:
+    """The real source's value (5.7/5.8 then 5.12); a fall is stored as J_max."""
+    jm = j_max(cfg, "real")
+    nu = penalty(cfg, params)
+    if fell:
+        return jm, {"fell": True, "integral": integral, "penalty": nu, "j_max": jm, "clipped": True}
+    if integral is None or not math.isfinite(integral):
+        raise ValueError(f"real trial gave a non-finite cost {integral!r}")
+    total = float(integral) + nu
+    return clip(total, jm), {"fell": False, "integral": float(integral), "penalty": nu, "j_max": jm,
+                             "clipped": bool(total > jm)}

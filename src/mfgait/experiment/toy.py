@@ -1,0 +1,47 @@
+"""A fast analytic stand-in for the simulated and proxy robot (tests, demos, CI).
+
+``[sim] runner = "mfgait.experiment.toy:toy_runner"`` replaces MuJoCo by a smooth 2-source cost of
+the learned gains: a bowl with its minimum at ``optimum`` (the sim's minimum shifted in the proxy
+world), trial-to-trial noise from the seed, and a fall when the gains' norm exceeds ``fall_norm``.
+World overrides (``[sim] world`` / ``[real] world``) may set ``optimum`` (list), ``scale``,
+``offset``, ``noise``, ``fall_norm`` and ``delay`` (seconds of sleep per trial, to make a trial slow
+enough to interrupt in a test). It returns the same :class:`TrialOutcome` as the MuJoCo runner.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from mfgait.robot.outcome import TrialFunction, TrialOutcome
+
+_DEFAULTS = {
+    "sim": {"optimum": [1.0, 0.5], "scale": 4.0, "offset": 20.0, "noise": 0.2, "fall_norm": 6.0, "delay": 0.0},
+    "proxy": {"optimum": [1.4, 0.3], "scale": 3.0, "offset": 12.0, "noise": 0.5, "fall_norm": 5.0, "delay": 0.0},
+}
+
+
+def toy_runner(world: str, overrides: dict[str, Any], protocol: dict[str, float], plane: str) -> TrialFunction:
+    p = dict(_DEFAULTS["proxy" if world == "proxy" else "sim"])
+    p.update(overrides)
+    opt = np.asarray(p["optimum"], dtype=float)
+
+    def trial(gains: dict[str, float], seed: int) -> TrialOutcome:
+        if p["delay"]:
+            time.sleep(float(p["delay"]))
+        learned = [v for k, v in sorted(gains.items()) if k.endswith((".P", ".D"))]
+        x = np.zeros(max(len(learned), opt.size))
+        x[: len(learned)] = learned
+        o = np.zeros_like(x)
+        o[: opt.size] = opt
+        rng = np.random.default_rng(seed)
+        norm = float(np.linalg.norm(x))
+        fell = norm > float(p["fall_norm"])
+        cost = float(p["offset"] + p["scale"] * np.sum((x - o) ** 2) + p["noise"] * rng.standard_normal())
+        cost = max(cost, 0.0)
+        return TrialOutcome(cost=cost * (0.5 if fell else 1.0), fell=fell, fall_time=5.0 if fell else None,
+                            distance=1.0, seed=seed)
+
+    return trial

@@ -1,0 +1,1 @@
+"""Real-trial backends (reality proxy, operator console, external command) and trial outcomes."""

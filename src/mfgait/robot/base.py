@@ -1,0 +1,58 @@
+"""The interface of a real-trial backend (proxy world, operator console, external command)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+RESULT_KINDS = ("cost", "fall", "skip")
+
+
+@dataclass
+class RealRequest:
+    """What a backend needs to run one real experiment, and what the operator is shown.
+
+    params: the learned gains; gains: the full gain set (fixed plus learned).
+    predicted_real / predicted_sim: the GP's (mean, std) of the source costs at ``params``
+    (``None`` when no model prediction exists, e.g. for Random Search).
+    """
+
+    number: int
+    params: dict[str, float]
+    gains: dict[str, float]
+    plane: str
+    seed: int
+    protocol: dict[str, float] = field(default_factory=dict)
+    predicted_real: tuple[float, float] | None = None
+    predicted_sim: tuple[float, float] | None = None
+    penalty: float = 0.0
+    n_real_done: int = 0
+    max_real: int | None = None
+
+
+@dataclass
+class RealResult:
+    """The outcome of a real experiment.
+
+    kind: ``"cost"`` (a measured integral of |e_P| in ``cost``, without the penalty, Eq. 5.7/5.8),
+    ``"fall"`` (the robot fell; the study stores the clipped cost J_max, Eq. 5.11/5.12) or ``"skip"``
+    (no result; the trial is marked failed). An abort is raised as
+    :class:`mfgait.errors.AbortRequested` instead.
+    """
+
+    kind: str
+    cost: float | None = None
+    log_path: str | None = None
+    detail: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def fell(self) -> bool:
+        return self.kind == "fall"
+
+
+class RealBackend(Protocol):
+    name: str
+
+    def run(self, request: RealRequest) -> RealResult: ...
+
+    def close(self) -> None: ...

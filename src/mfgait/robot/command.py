@@ -1,0 +1,120 @@
+"""Real-trial backend ``command``: run a user command per real experiment and read back its log.
+
+The command gets a JSON document describing the trial::
+
+    {"trial": 12, "params": {"FootAngleY.P": 1.2, ...}, "gains": {... all gains ...},
+     "plane": "sagittal", "seed": 123, "protocol": {"walk_in_place": 3.0, "walk_forward": 10.0},
+     "log_path": "/abs/path/trial-0012.csv"}
+
+``params_via = "file"`` (default): the JSON is written to a file whose path replaces ``{params}`` in
+the command's arguments (or is appended as the last argument when no argument has ``{params}``);
+``params_via = "stdin"``: the JSON is written to the command's standard input. ``{log}`` in an
+argument is replaced by the log path; the environment has ``MFGAIT_PARAMS`` (the JSON file, in file
+mode) and ``MFGAIT_LOG``. The command must write the trial's CSV log (see docs/logformat.md) to
+``log_path`` and exit with status 0. Exit status 10 means "the robot fell" (a log is then optional).
+Any other non-zero status, a timeout, a missing or bad log: the trial fails with the reason.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+from collections.abc import Callable
+from pathlib import Path
+
+from mfgait.errors import BackendError, MfgaitError
+from mfgait.robot.base import RealRequest, RealResult
+
+FALL_EXIT_STATUS = 10
+
+LogCoster = Callable[[Path, str], tuple[float, dict]]
+
+
+def _default_log_coster(path: Path, plane: str) -> tuple[float, dict]:
+    from mfgait.robot.logcost import cost_of_log_file
+
+    return cost_of_log_file(path, plane)
+
+
+class TrialFailed(BackendError):
+    """The external command failed for this trial (the trial is marked failed with this reason)."""
+
+
+class CommandBackend:
+    name = "command"
+
+    def __init__(
+        self,
+        command: list[str],
+        workdir: str | Path,
+        params_via: str = "file",
+        timeout: float | None = None,
+        log_coster: LogCoster | None = None,
+    ) -> None:
+        if not command:
+            raise BackendError("the command backend needs a command line")
+        self.command = list(command)
+        self.workdir = Path(workdir)
+        self.params_via = params_via
+        self.timeout = timeout
+        self.log_coster = log_coster or _default_log_coster
+
+    def run(self, request: RealRequest) -> RealResult:
+        self.workdir.mkdir(parents=True, exist_ok=True)
+        log_path = (self.workdir / f"trial-{request.number:04d}.csv").resolve()
+        params_path = (self.workdir / f"trial-{request.number:04d}.json").resolve()
+        if log_path.exists():
+            log_path.unlink()  # a stale log from an interrupted run of this trial must not be read back
+        doc = {
+            "trial": request.number,
+            "params": request.params,
+            "gains": request.gains,
+            "plane": request.plane,
+            "seed": request.seed,
+            "protocol": request.protocol,
+            "log_path": str(log_path),
+        }
+        text = json.dumps(doc, indent=2)
+        env = dict(os.environ, MFGAIT_LOG=str(log_path))
+        args = [a.replace("{log}", str(log_path)) for a in self.command]
+        stdin_text = None
+        if self.params_via == "stdin":
+            stdin_text = text
+        else:
+            params_path.write_text(text)
+            env["MFGAIT_PARAMS"] = str(params_path)
+            if any("{params}" in a for a in args):
+                args = [a.replace("{params}", str(params_path)) for a in args]
+            else:
+                args.append(str(params_path))
+        shown = " ".join(args)
+        try:
+            proc = subprocess.run(
+                args, input=stdin_text, capture_output=True, text=True, env=env, timeout=self.timeout,
+                cwd=self.workdir,
+            )
+        except FileNotFoundError:
+            raise TrialFailed(f"command not found: {args[0]!r} (from [real] command)") from None
+        except PermissionError:
+            raise TrialFailed(f"command not executable: {args[0]!r} (from [real] command)") from None
+        except subprocess.TimeoutExpired:
+            raise TrialFailed(f"command timed out after {self.timeout:g} s: {shown}") from None
+        detail = {"command": args, "returncode": proc.returncode, "stderr_tail": proc.stderr[-2000:]}
+        if proc.returncode == FALL_EXIT_STATUS:
+            detail["log_path"] = str(log_path) if log_path.exists() else None
+            return RealResult(kind="fall", detail=detail)
+        if proc.returncode != 0:
+            tail = proc.stderr.strip().splitlines()[-1:] or ["(no stderr output)"]
+            raise TrialFailed(f"command exited with status {proc.returncode}: {shown}; last stderr line: {tail[0]}")
+        if not log_path.is_file():
+            raise TrialFailed(f"command exited 0 but wrote no log at {log_path}: {shown}")
+        try:
+            cost, info = self.log_coster(log_path, request.plane)
+        except MfgaitError as exc:
+            raise TrialFailed(f"bad log from the command ({log_path}): {exc}") from None
+        detail["log"] = info
+        return RealResult(kind="cost", cost=float(cost), log_path=str(log_path), detail=detail)
+
+    def close(self) -> None:
+        pass

@@ -1,0 +1,83 @@
+"""What one trial (simulated or real) yields, and the trial functions that produce it.
+
+A *trial function* runs one trial with a full gain set and a seed and returns a
+:class:`TrialOutcome`: the plane's integral of |e_P| (the cost without the penalty, Eq. 5.7/5.8)
+and whether the robot fell. A *runner factory* builds a trial function once per process (so a
+worker builds its MuJoCo model once); it is named ``"module:attr"`` and called as
+``factory(world=..., overrides=..., protocol=..., plane=...)``.
+
+The default factory, :func:`mujoco_runner`, runs :mod:`mfgait.sim` and costs the log with
+:mod:`mfgait.cost`. Other factories (a custom simulator, a fast analytic stand-in for tests) can be
+named in a config's ``[sim] runner`` key.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from mfgait.errors import ConfigError
+
+DEFAULT_RUNNER = "mfgait.robot.outcome:mujoco_runner"
+
+
+@dataclass
+class TrialOutcome:
+    """One trial's result.
+
+    cost: integral of |e_P| of the experiment's plane over the trial (no penalty), as computed by
+    :mod:`mfgait.cost` from the trial log (for a fall: up to the fall).
+    fell: the robot fell (the source cost is then clipped, Eq. 5.11/5.12).
+    """
+
+    cost: float
+    fell: bool = False
+    fall_time: float | None = None
+    distance: float | None = None
+    seed: int | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        for k in ("cost", "fall_time", "distance"):
+            v = d[k]
+            if isinstance(v, float) and not math.isfinite(v):
+                d[k] = None
+        return d
+
+
+TrialFunction = Callable[[dict[str, float], int], TrialOutcome]
+
+
+def load_factory(spec: str | None) -> Callable[..., TrialFunction]:
+    """Import a runner factory from ``"module:attr"`` (``None``: the MuJoCo runner)."""
+    spec = spec or DEFAULT_RUNNER
+    modname, _, attr = spec.partition(":")
+    try:
+        mod = importlib.import_module(modname)
+    except ImportError as exc:
+        raise ConfigError(f"[sim] runner = {spec!r}: cannot import module {modname!r} ({exc})") from None
+    try:
+        factory = getattr(mod, attr)
+    except AttributeError:
+        raise ConfigError(f"[sim] runner = {spec!r}: module {modname!r} has no attribute {attr!r}") from None
+    if not callable(factory):
+        raise ConfigError(f"[sim] runner = {spec!r}: {attr!r} is not callable")
+    return factory
+
+
+def build_trial_function(
+    spec: str | None, world: str, overrides: dict[str, Any], protocol: dict[str, float], plane: str
+) -> TrialFunction:
+    """Build the trial function of ``world`` ("sim" or "proxy") with the given world overrides."""
+    return load_factory(spec)(world=world, overrides=dict(overrides), protocol=dict(protocol), plane=plane)
+
+
+def mujoco_runner(world: str, overrides: dict[str, Any], protocol: dict[str, float], plane: str) -> TrialFunction:
+    """The MuJoCo trial function: :func:`mfgait.sim.run_trial` costed by :mod:`mfgait.cost`."""
+    from mfgait.robot import mujoco_glue
+
+    return mujoco_glue.make_trial_function(world, overrides, protocol, plane)
