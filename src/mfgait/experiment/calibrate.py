@@ -1,0 +1,232 @@
+"""``mfgait calibrate``: estimate the GP's prior means, noise levels and signal scale (thesis Sec. 5.2).
+
+The thesis set its hyperparameters from "5 evaluations of the real robot and simulation each" at the
+hand-tuned gains. This module does the same and a little more:
+
+- ``sim_evals`` simulation evaluations at the default gains (each the mean/median of N trials, as
+  the study will evaluate it, penalty included): ``mu_sim`` = their mean, ``noise_sim``
+  (sigma_sim) = their standard deviation;
+- ``real_evals`` real evaluations at the default gains: ``mu_eps`` = mean(real) - mu_sim, so the real
+  prior mean mu_sim + mu_eps is the default's real cost; ``noise_real`` (sigma_eps) = the standard
+  deviation of the paired differences real_k - sim_k (the thesis's "standard deviation of the
+  difference between a simulation and a real experiment");
+- ``spread_evals`` simulation evaluations at seeded random points in the box: their standard
+  deviation estimates the signal std s_sim of the simulated cost, so s_tot = s_sim / kappa (5.13).
+  With ``spread_evals = 0``, s_tot is left as configured.
+
+Values are not clipped (J_max depends on the prior mean being estimated); falls are counted and
+reported. The result goes to ``<config>.calibration.toml`` next to the config (a ``[model]`` table
+that ``mfgait learn`` merges over the config's ``[model]``, and a ``[measured]`` table with the raw
+numbers). Standard deviations use ddof = 1 and are floored at 1e-3 (a GP needs some noise).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+
+from mfgait.errors import AbortRequested, ConfigError
+from mfgait.experiment import costing
+from mfgait.experiment.config import ExperimentConfig, calibration_path_for
+from mfgait.experiment.sim_eval import CALIBRATE_STREAM, SimBatch, trial_seed
+from mfgait.robot.base import RealBackend, RealRequest
+
+STD_FLOOR = 1e-3
+
+
+@dataclass
+class Calibration:
+    default: dict[str, float]
+    sim: list[float] = field(default_factory=list)
+    real: list[float] = field(default_factory=list)
+    spread: list[float] = field(default_factory=list)
+    spread_points: list[list[float]] = field(default_factory=list)
+    sim_falls: int = 0
+    real_falls: int = 0
+    model: dict[str, float] = field(default_factory=dict)
+
+
+def default_params(cfg: ExperimentConfig) -> dict[str, float]:
+    """The default (hand-tuned) value of each learned gain: ``default`` in [parameters], else the sim's."""
+    out: dict[str, float] = {}
+    sim_defaults: dict[str, float] | None = None
+    for p in cfg.parameters:
+        if p.default is not None:
+            out[p.name] = p.default
+            continue
+        if sim_defaults is None:
+            sim_defaults = _sim_default_gains()
+        if p.name not in sim_defaults:
+            raise ConfigError(
+                f"{cfg.path}: [parameters] \"{p.name}\": no default value; write "
+                f"\"{p.name}\" = {{ bounds = [{p.low:g}, {p.high:g}], default = ... }}"
+            )
+        v = float(sim_defaults[p.name])
+        if not p.low <= v <= p.high:
+            raise ConfigError(f"{cfg.path}: [parameters] \"{p.name}\": the simulator's default {v:g} is outside the "
+                              f"bounds [{p.low:g}, {p.high:g}]; give a default in the config")
+        out[p.name] = v
+    return out
+
+
+def _sim_default_gains() -> dict[str, float]:
+    try:
+        from mfgait.sim import DEFAULT_GAINS  # the hand-tuned reference gains of the simulated robot
+    except ImportError:
+        return {}
+    return dict(DEFAULT_GAINS)
+
+
+def estimate(cfg: ExperimentConfig, cal: Calibration) -> dict[str, float]:
+    """The [model] values from the measurements (see the module docstring)."""
+    sim = np.asarray(cal.sim, dtype=float)
+    real = np.asarray(cal.real, dtype=float)
+    mu_sim = float(np.mean(sim))
+    mu_eps = float(np.mean(real) - mu_sim)
+    noise_sim = max(float(np.std(sim, ddof=1)), STD_FLOOR)
+    n = min(sim.size, real.size)
+    diff = real[:n] - sim[:n]
+    noise_real = max(float(np.std(diff, ddof=1)), STD_FLOOR) if n >= 2 else max(float(np.std(real, ddof=1)), STD_FLOOR)
+    out = {"mu_sim": mu_sim, "mu_eps": mu_eps, "noise_sim": noise_sim, "noise_real": noise_real}
+    if len(cal.spread) >= 2:
+        s_sim = max(float(np.std(np.concatenate([cal.spread, sim]), ddof=1)), STD_FLOOR)
+        kappa = cfg.model.kappa if cfg.model.kappa > 0 else 1.0
+        out["s_tot"] = s_sim / kappa
+    return out
+
+
+def run_calibration(
+    cfg: ExperimentConfig,
+    sim: SimBatch,
+    real: RealBackend,
+    out: TextIO | None = None,
+) -> Calibration:
+    """Make the calibration evaluations, printing progress; returns the measurements and estimates."""
+    out = out if out is not None else sys.stdout
+
+    def say(text: str) -> None:
+        out.write(text + "\n")
+        out.flush()
+
+    c = cfg.calibrate
+    default = default_params(cfg)
+    cal = Calibration(default=default)
+    gains = cfg.gains(default)
+    nu = costing.penalty(cfg, default)
+    shown = ", ".join(f"{k}={v:g}" for k, v in default.items())
+    say(f"calibrating {cfg.name} at the default gains {shown} (penalty nu = {nu:.4g}): {c.sim_evals} sim "
+        f"evaluations of {cfg.sim.trials} trials, {c.real_evals} real ({cfg.real.backend}), {c.spread_evals} sim "
+        "at random points")
+    t0 = time.perf_counter()
+    for k in range(c.sim_evals):
+        seeds = [trial_seed(cfg.seed, CALIBRATE_STREAM, k, r) for r in range(cfg.sim.trials)]
+        outs = sim.run(gains, seeds)
+        v, falls = _sim_eval_value(cfg, default, outs)
+        cal.sim.append(v)
+        cal.sim_falls += falls
+        fell = f"  ({falls} fell)" if falls else ""
+        say(f"  sim  {k + 1}/{c.sim_evals}: {v:.4f}{fell}  [{time.perf_counter() - t0:.0f} s]")
+    k = 0
+    attempts = 0
+    while len(cal.real) < c.real_evals:
+        attempts += 1
+        if attempts > 3 * c.real_evals:
+            raise ConfigError(f"calibration: too many skipped real trials ({attempts - 1}); giving up")
+        req = RealRequest(
+            number=1000 + k, params=dict(default), gains=gains, plane=cfg.plane,
+            seed=trial_seed(cfg.seed, CALIBRATE_STREAM, 1000 + k), protocol=_protocol(cfg),
+            predicted_sim=(float(np.mean(cal.sim)), float(np.std(cal.sim))) if cal.sim else None,
+            penalty=nu, n_real_done=len(cal.real), max_real=c.real_evals,
+        )
+        k += 1
+        try:
+            res = real.run(req)
+        except AbortRequested:
+            say("  calibration aborted by the operator; nothing written")
+            raise
+        if res.kind == "skip":
+            say("  real: skipped")
+            continue
+        if res.fell or res.cost is None:
+            cal.real_falls += 1
+            say("  real: the robot fell at the default gains; this evaluation is not used")
+            continue
+        v = float(res.cost) + nu
+        cal.real.append(v)
+        say(f"  real {len(cal.real)}/{c.real_evals}: {v:.4f}  [{time.perf_counter() - t0:.0f} s]")
+    rng = np.random.default_rng([cfg.seed, CALIBRATE_STREAM, 7])
+    lo = np.array([p.low for p in cfg.parameters])
+    hi = np.array([p.high for p in cfg.parameters])
+    for k in range(c.spread_evals):
+        x = lo + rng.random(lo.size) * (hi - lo)
+        params = {n: float(v) for n, v in zip(cfg.names, x, strict=True)}
+        seeds = [trial_seed(cfg.seed, CALIBRATE_STREAM, 2000 + k, r) for r in range(cfg.sim.trials)]
+        outs = sim.run(cfg.gains(params), seeds)
+        v, falls = _sim_eval_value(cfg, params, outs)
+        cal.spread.append(v)
+        cal.spread_points.append([float(a) for a in x])
+        say(f"  spread {k + 1}/{c.spread_evals} at [{', '.join(f'{a:.3f}' for a in x)}]: {v:.4f}"
+            f"{f'  ({falls} fell)' if falls else ''}")
+    cal.model = estimate(cfg, cal)
+    return cal
+
+
+def _protocol(cfg: ExperimentConfig) -> dict[str, float]:
+    return {"walk_in_place": cfg.cost.walk_in_place, "walk_forward": cfg.cost.walk_forward}
+
+
+def _sim_eval_value(cfg: ExperimentConfig, params: dict[str, float], outs: list) -> tuple[float, int]:
+    """The sim source's value without the clip: mean/median of the trials' integrals plus nu."""
+    per = [float(o.cost) for o in outs]
+    if not all(math.isfinite(v) for v in per):
+        raise ValueError("a simulated calibration trial gave a non-finite cost")
+    avg = float(np.median(per)) if cfg.sim.average == "median" else float(np.mean(per))
+    return avg + costing.penalty(cfg, params), int(sum(o.fell for o in outs))
+
+
+def write_calibration(cfg: ExperimentConfig, cal: Calibration, path: Path | None = None) -> Path:
+    """Write ``<config>.calibration.toml`` (atomically) and return its path."""
+    path = Path(path) if path is not None else calibration_path_for(cfg.path)
+    when = datetime.now(UTC).isoformat(timespec="seconds")
+    lines = [
+        f"# written by `mfgait calibrate {cfg.path.name}` at {when}",
+        f"# from {len(cal.sim)} sim and {len(cal.real)} real ({cfg.real.backend}) evaluations at the default gains",
+        f"# and {len(cal.spread)} sim evaluations at random points; `mfgait learn` merges [model] over the config's.",
+        "",
+        "[model]",
+    ]
+    for key in ("mu_sim", "mu_eps", "noise_sim", "noise_real", "s_tot"):
+        if key in cal.model:
+            lines.append(f"{key} = {_num(cal.model[key])}")
+    lines += [
+        "",
+        "[measured]",
+        "default = { " + ", ".join(f'"{k}" = {_num(v)}' for k, v in cal.default.items()) + " }",
+        f"sim = {_list(cal.sim)}",
+        f"real = {_list(cal.real)}",
+        f"spread = {_list(cal.spread)}",
+        "spread_points = [" + ", ".join(_list(p) for p in cal.spread_points) + "]",
+        f"sim_falls = {cal.sim_falls}",
+        f"real_falls = {cal.real_falls}",
+        f"sim_trials_per_evaluation = {cfg.sim.trials}",
+        "",
+    ]
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text("\n".join(lines))
+    tmp.replace(path)
+    return path
+
+
+def _num(v: float) -> str:
+    return repr(float(v))
+
+
+def _list(vals: Any) -> str:
+    return "[" + ", ".join(_num(v) for v in vals) + "]"
