@@ -1,0 +1,592 @@
+"""Fused Feedback (thesis Ch. 3, Fig. 3.1; Allgeuer & Behnke, Humanoids 2016; cap_gait "basicFeedback").
+
+Pipeline, per 10 ms controller tick and per plane (pitch = sagittal, roll = lateral):
+
+* expected angle ``exp = offset + mag * sin(mu - phase)`` in the gait phase ``mu`` (:class:`ExpectedAngles`,
+  fitted to undisturbed walking with :meth:`ExpectedAngles.fit`);
+* deviation ``dev = measured - expected`` (the controller's sign; the thesis's (5.2)/(5.3) write
+  ``expected - measured``, which only flips the sign and does not change the cost's ``|e_P|``);
+* ``P = gainAll * SD(Mean_N(dev), r)``;
+* ``D = dGainAll * SD(WLBF_N(dev).slope, r_D)`` (slope in rad/s);
+* ``I = 1e-3 * iGainAll * Mean_N(Iacc)``, ``Iacc <- dev + a Iacc``, ``a = 0.5^(dt/halfLife)``, with the
+  freeze/decay gating of :class:`~mfgait.gait.filters.HalfLifeIntegrator`.
+
+The feedback vector follows the thesis's ordering (Sec. 5.1)::
+
+    e = (P_pitch, P_roll, I_pitch, I_roll, D_pitch, D_roll)      # E_LABELS
+
+Corrective actions: five actions (:data:`ACTIONS`), each with a lateral output ``u_X`` (driven only by the
+roll terms) and a sagittal output ``u_Y`` (driven only by the pitch terms)::
+
+    u_{A,X} = bias_{A,X} + K[A.X.P] P_roll  + K[A.X.I] I_roll  + K[A.X.D] D_roll
+    u_{A,Y} = bias_{A,Y} + K[A.Y.P] P_pitch + K[A.Y.I] I_pitch + K[A.Y.D] D_pitch
+
+The gains are named ``{Action}{Plane}.{Term}`` (e.g. ``FootAngleY.P``); :meth:`GainMatrix.matrix` gives the
+thesis's 5x6 ``K_a`` (rows: actions, columns: e's ordering; ``u_X`` uses the roll columns and ``u_Y`` the
+pitch columns of a row, the block-diagonal structure per plane). All outputs of a disabled action (or all
+actions when ``global_enable`` is off) are zero, bias included.
+
+Naming caveats against the reference code:
+
+* X is always lateral (from roll) and Y sagittal (from pitch) here, also for ComShift (cap_gait swaps the
+  letters for its CoM-shift gains). How the engine applies ``com_shift_x`` (lateral) and ``com_shift_y``
+  (sagittal) to the feet is the engine's business.
+* cap_gait drives the continuous foot angle (FootAngleCts) with the I-term and the bias only. Here all three
+  terms are available through the matrix; set only ``FootAngleCts{X,Y}.I`` to match the reference.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Iterable, Mapping
+from dataclasses import asdict, dataclass, fields
+
+import numpy as np
+
+from mfgait.errors import ConfigError
+from mfgait.gait.filters import (
+    HalfLifeIntegrator,
+    MeanFilter,
+    WLBFSlope,
+    half_life_integrate,
+    mean_filter,
+    smooth_deadband_array,
+    wlbf_slope,
+)
+
+__all__ = [
+    "ACTIONS",
+    "PLANES",
+    "TERMS",
+    "GAIN_NAMES",
+    "BIAS_NAMES",
+    "E_LABELS",
+    "FeedbackConfig",
+    "ExpectedAngles",
+    "GainMatrix",
+    "FeedbackActions",
+    "FusedFeedback",
+    "parse_gain_name",
+    "feedback_offline",
+    "fit_sinusoid",
+]
+
+ACTIONS: tuple[str, ...] = ("ArmAngle", "HipAngle", "FootAngleCts", "FootAngle", "ComShift")
+PLANES: tuple[str, ...] = ("X", "Y")  # X lateral (fused roll), Y sagittal (fused pitch)
+TERMS: tuple[str, ...] = ("P", "I", "D")
+GAIN_NAMES: tuple[str, ...] = tuple(f"{a}{p}.{t}" for a in ACTIONS for p in PLANES for t in TERMS)
+BIAS_NAMES: tuple[str, ...] = tuple(f"{a}{p}" for a in ACTIONS for p in PLANES)
+E_LABELS: tuple[str, ...] = ("P_pitch", "P_roll", "I_pitch", "I_roll", "D_pitch", "D_roll")
+
+_GAIN_RE = re.compile(r"^(ArmAngle|HipAngle|FootAngleCts|FootAngle|ComShift)([XY])\.([PID])$")
+_BIAS_RE = re.compile(r"^(ArmAngle|HipAngle|FootAngleCts|FootAngle|ComShift)([XY])$")
+# column of e used by (plane, term): plane 0 = X (roll), 1 = Y (pitch)
+_E_COLUMN = {(0, 0): 1, (0, 1): 3, (0, 2): 5, (1, 0): 0, (1, 1): 2, (1, 2): 4}
+
+
+def _prefix(source: str | None) -> str:
+    return f"{source}: " if source else ""
+
+
+def parse_gain_name(name: str, source: str | None = None) -> tuple[int, int, int]:
+    """``'FootAngleY.P'`` -> (action index, plane index, term index); unknown names raise ConfigError."""
+    m = _GAIN_RE.match(name) if isinstance(name, str) else None
+    if m is None:
+        raise ConfigError(f"{_prefix(source)}unknown gain name {name!r}; known: {', '.join(GAIN_NAMES)}")
+    return ACTIONS.index(m.group(1)), PLANES.index(m.group(2)), TERMS.index(m.group(3))
+
+
+def _parse_bias_name(name: str, source: str | None) -> tuple[int, int]:
+    m = _BIAS_RE.match(name) if isinstance(name, str) else None
+    if m is None:
+        raise ConfigError(f"{_prefix(source)}unknown bias name {name!r}; known: {', '.join(BIAS_NAMES)}")
+    return ACTIONS.index(m.group(1)), PLANES.index(m.group(2))
+
+
+def _finite(value, what: str, source: str | None) -> float:
+    if isinstance(value, bool):
+        raise ConfigError(f"{_prefix(source)}{what} must be a finite number, got {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{_prefix(source)}{what} must be a finite number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ConfigError(f"{_prefix(source)}{what} must be a finite number, got {value!r}")
+    return v
+
+
+# --------------------------------------------------------------------------------------------------------------
+# configuration
+
+
+@dataclass(frozen=True)
+class FeedbackConfig:
+    """Filter constants of the pipeline (cap_gait ``CL/basicFeedback/{fused,dFused,iFused}``).
+
+    Defaults: filter lengths and integrator timing are cap_gait's igus (xs0) values (N 10 / 35 / 1, half-life
+    5 s, freeze 0.1 s, decay 20 s). The igus config ships its deadbands unset, so the radii are the tuned
+    NimbRo-OP2 values (P: lateral 0.02 rad, sagittal 0.035 rad; D: 0.08 rad/s) and the D pre-gain is the
+    OP2's 0.2. ``i_gain_all`` defaults to 1 (cap_gait: 0, i.e. off) so that the I gains of the matrix act.
+    The cost (thesis Sec. 5.1) reuses ``p_*`` and ``dt``.
+    """
+
+    dt: float = 0.01
+    p_filter_n: int = 10
+    p_deadband_pitch: float = 0.035
+    p_deadband_roll: float = 0.02
+    p_gain_all_pitch: float = 1.0
+    p_gain_all_roll: float = 1.0
+    d_filter_n: int = 35
+    d_deadband_pitch: float = 0.08
+    d_deadband_roll: float = 0.08
+    d_gain_all_pitch: float = 0.2
+    d_gain_all_roll: float = 0.2
+    i_filter_n: int = 1
+    i_half_life: float = 5.0
+    i_time_to_freeze: float = 0.1
+    i_time_to_decay: float = 20.0
+    i_gain_all_pitch: float = 1.0
+    i_gain_all_roll: float = 1.0
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self, source: str | None = None) -> None:
+        """Raise ConfigError naming the field and value if a constant is out of range."""
+        pre = _prefix(source)
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.name.endswith("_filter_n"):
+                if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
+                    raise ConfigError(f"{pre}feedback.{f.name} must be an integer >= 1, got {v!r}")
+                continue
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise ConfigError(f"{pre}feedback.{f.name} must be a finite number, got {v!r}")
+            if "deadband" in f.name and v < 0:
+                raise ConfigError(f"{pre}feedback.{f.name} must be >= 0, got {v!r}")
+        for name in ("dt", "i_half_life"):
+            if getattr(self, name) <= 0:
+                raise ConfigError(f"{pre}feedback.{name} must be > 0, got {getattr(self, name)!r}")
+        if self.i_time_to_freeze < 0:
+            raise ConfigError(f"{pre}feedback.i_time_to_freeze must be >= 0, got {self.i_time_to_freeze!r}")
+        if self.i_time_to_decay < self.i_time_to_freeze:
+            raise ConfigError(
+                f"{pre}feedback.i_time_to_decay must be >= i_time_to_freeze ({self.i_time_to_freeze!r}), "
+                f"got {self.i_time_to_decay!r}"
+            )
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, object], source: str | None = None) -> FeedbackConfig:
+        """Build from a mapping (e.g. a TOML table); unknown keys and bad values raise ConfigError."""
+        known = [f.name for f in fields(cls)]
+        for k in d:
+            if k not in known:
+                raise ConfigError(f"{_prefix(source)}unknown feedback key {k!r}; known: {', '.join(known)}")
+        cfg = object.__new__(cls)  # bypass __post_init__ so that validate() can name the source
+        for k, v in {**asdict(cls()), **dict(d)}.items():
+            object.__setattr__(cfg, k, v)
+        cfg.validate(source)
+        return cfg
+
+    def to_dict(self) -> dict[str, float | int]:
+        """The constants as a JSON-able dict."""
+        return asdict(self)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# expected fused angles
+
+
+def fit_sinusoid(mu: np.ndarray, angle: np.ndarray) -> tuple[float, float, float]:
+    """Least-squares ``angle ~ offset + mag * sin(mu - phase)``; returns (offset, mag >= 0, phase in (-pi, pi]).
+
+    Linear in (offset, a, b) with ``angle = offset + a sin(mu) + b cos(mu)``, ``a = mag cos(phase)``,
+    ``b = -mag sin(phase)``.
+    """
+    mu = np.asarray(mu, dtype=float).ravel()
+    y = np.asarray(angle, dtype=float).ravel()
+    if mu.shape != y.shape:
+        raise ValueError(f"fit_sinusoid: mu has {mu.size} samples, angle has {y.size}")
+    ok = np.isfinite(mu) & np.isfinite(y)
+    mu, y = mu[ok], y[ok]
+    A = np.column_stack([np.ones_like(mu), np.sin(mu), np.cos(mu)])
+    if mu.size < 3 or np.linalg.matrix_rank(A) < 3:
+        raise ValueError("fit_sinusoid needs at least 3 finite samples spread over the gait phase")
+    (c, a, b), *_ = np.linalg.lstsq(A, y, rcond=None)
+    mag = math.hypot(a, b)
+    phase = math.atan2(-b, a) if mag > 0 else 0.0
+    return float(c), float(mag), float(phase)
+
+
+@dataclass
+class ExpectedAngles:
+    """Expected fused pitch and roll as sinusoids in the gait phase (cap_gait ``expected{X,Y}Sin*``)."""
+
+    pitch_offset: float = 0.0
+    pitch_mag: float = 0.0
+    pitch_phase: float = 0.0
+    roll_offset: float = 0.0
+    roll_mag: float = 0.0
+    roll_phase: float = 0.0
+
+    def pitch(self, mu):
+        """Expected fused pitch at phase ``mu`` (float or array)."""
+        if isinstance(mu, float | int):
+            return self.pitch_offset + self.pitch_mag * math.sin(mu - self.pitch_phase)
+        return self.pitch_offset + self.pitch_mag * np.sin(np.asarray(mu, dtype=float) - self.pitch_phase)
+
+    def roll(self, mu):
+        """Expected fused roll at phase ``mu`` (float or array)."""
+        if isinstance(mu, float | int):
+            return self.roll_offset + self.roll_mag * math.sin(mu - self.roll_phase)
+        return self.roll_offset + self.roll_mag * np.sin(np.asarray(mu, dtype=float) - self.roll_phase)
+
+    @classmethod
+    def fit(cls, mu: np.ndarray, pitch: np.ndarray, roll: np.ndarray) -> ExpectedAngles:
+        """Fit both sinusoids to (phase, measured pitch, measured roll) samples of undisturbed walking."""
+        po, pm, pp = fit_sinusoid(mu, pitch)
+        ro, rm, rp = fit_sinusoid(mu, roll)
+        return cls(po, pm, pp, ro, rm, rp)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, object], source: str | None = None) -> ExpectedAngles:
+        """From a mapping with keys among the field names; bad keys/values raise ConfigError."""
+        known = [f.name for f in fields(cls)]
+        out = {}
+        for k, v in d.items():
+            if k not in known:
+                raise ConfigError(f"{_prefix(source)}unknown expected-angle key {k!r}; known: {', '.join(known)}")
+            out[k] = _finite(v, f"expected.{k}", source)
+        return cls(**out)
+
+    def to_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# gains and actions
+
+
+@dataclass(slots=True)
+class FeedbackActions:
+    """Activations of the five corrective actions; ``_x`` lateral (from roll), ``_y`` sagittal (from pitch).
+
+    Units are those of the pose quantity the engine adds them to (rad for the angle actions; the engine
+    decides the CoM-shift scaling).
+    """
+
+    arm_angle_x: float = 0.0
+    arm_angle_y: float = 0.0
+    hip_angle_x: float = 0.0
+    hip_angle_y: float = 0.0
+    foot_angle_cts_x: float = 0.0
+    foot_angle_cts_y: float = 0.0
+    foot_angle_x: float = 0.0
+    foot_angle_y: float = 0.0
+    com_shift_x: float = 0.0
+    com_shift_y: float = 0.0
+
+    def as_array(self) -> np.ndarray:
+        """(10,) array in the order ArmAngleX, ArmAngleY, HipAngleX, ..., ComShiftY (= BIAS_NAMES)."""
+        return np.array([getattr(self, f) for f in self.__slots__])
+
+    def get(self, name: str) -> float:
+        """Value by action-plane name, e.g. ``'FootAngleCtsY'``."""
+        a, p = _parse_bias_name(name, None)
+        return getattr(self, self.__slots__[2 * a + p])
+
+
+class GainMatrix:
+    """The 30 named gains of ``K_a`` plus biases and per-action enable switches.
+
+    ``K`` has shape (5 actions, 2 planes [X, Y], 3 terms [P, I, D]); ``bias`` (5, 2); ``enabled`` (5,).
+    """
+
+    def __init__(self) -> None:
+        self.K = np.zeros((len(ACTIONS), 2, 3))
+        self.bias = np.zeros((len(ACTIONS), 2))
+        self.enabled = np.ones(len(ACTIONS), dtype=bool)
+        self.global_enable = True
+
+    @classmethod
+    def from_dict(
+        cls,
+        gains: Mapping[str, object] | None = None,
+        bias: Mapping[str, object] | None = None,
+        enabled: Mapping[str, object] | Iterable[str] | None = None,
+        global_enable: bool = True,
+        source: str | None = None,
+    ) -> GainMatrix:
+        """Build from named gains (``{'FootAngleY.P': 0.3}``), biases (``{'FootAngleCtsY': 0.01}``) and
+        enable switches (a mapping action -> bool, or an iterable of the enabled actions; default: all)."""
+        g = cls()
+        for name, value in (gains or {}).items():
+            g.set(name, value, source=source)
+        for name, value in (bias or {}).items():
+            a, p = _parse_bias_name(name, source)
+            g.bias[a, p] = _finite(value, f"bias {name!r}", source)
+        if enabled is not None:
+            if isinstance(enabled, Mapping):
+                for name, on in enabled.items():
+                    if name not in ACTIONS:
+                        raise ConfigError(f"{_prefix(source)}unknown action {name!r}; known: {', '.join(ACTIONS)}")
+                    if not isinstance(on, bool | np.bool_):
+                        raise ConfigError(f"{_prefix(source)}enable switch {name!r} must be true or false, got {on!r}")
+                    g.enabled[ACTIONS.index(name)] = bool(on)
+            else:
+                names = list(enabled)
+                for name in names:
+                    if name not in ACTIONS:
+                        raise ConfigError(f"{_prefix(source)}unknown action {name!r}; known: {', '.join(ACTIONS)}")
+                g.enabled[:] = [a in names for a in ACTIONS]
+        g.global_enable = bool(global_enable)
+        return g
+
+    def set(self, name: str, value: object, source: str | None = None) -> None:
+        """Set one named gain (validated)."""
+        a, p, t = parse_gain_name(name, source)
+        self.K[a, p, t] = _finite(value, f"gain {name!r}", source)
+
+    def get(self, name: str) -> float:
+        """One named gain."""
+        a, p, t = parse_gain_name(name)
+        return float(self.K[a, p, t])
+
+    def to_dict(self, nonzero_only: bool = False) -> dict[str, float]:
+        """All 30 gains by name (or only the non-zero ones)."""
+        out = {}
+        for name in GAIN_NAMES:
+            v = self.get(name)
+            if v != 0.0 or not nonzero_only:
+                out[name] = v
+        return out
+
+    def matrix(self) -> np.ndarray:
+        """The thesis's 5x6 ``K_a``: rows ACTIONS, columns in E_LABELS order (P_pitch, P_roll, I_pitch, ...).
+
+        Entry (A, P_pitch) is ``{A}Y.P``, entry (A, P_roll) is ``{A}X.P``, and so on.
+        """
+        M = np.zeros((len(ACTIONS), 6))
+        for (p, t), col in _E_COLUMN.items():
+            M[:, col] = self.K[:, p, t]
+        return M
+
+    def expanded(self) -> np.ndarray:
+        """(10, 6) matrix ``G`` with ``u = bias + G @ e`` (rows in BIAS_NAMES order), ignoring enable switches."""
+        G = np.zeros((2 * len(ACTIONS), 6))
+        for a in range(len(ACTIONS)):
+            for p in range(2):
+                for t in range(3):
+                    G[2 * a + p, _E_COLUMN[(p, t)]] = self.K[a, p, t]
+        return G
+
+    def active(self) -> np.ndarray:
+        """(5,) bool: action enabled and the global switch on."""
+        return self.enabled & bool(self.global_enable)
+
+    def i_used(self) -> tuple[bool, bool]:
+        """(pitch, roll): whether any active action consumes the I-term of that plane (integrator gating)."""
+        act = self.active()
+        return bool(np.any(act & (self.K[:, 1, 1] != 0.0))), bool(np.any(act & (self.K[:, 0, 1] != 0.0)))
+
+    def actions(self, e, out: FeedbackActions | None = None) -> FeedbackActions:
+        """Activations for a feedback vector ``e`` (E_LABELS order); zero for disabled actions."""
+        e = np.asarray(e, dtype=float).reshape(6)
+        u = self.bias.reshape(-1) + self.expanded() @ e
+        u = np.where(np.repeat(self.active(), 2), u, 0.0)
+        out = out if out is not None else FeedbackActions()
+        for k, f in enumerate(FeedbackActions.__slots__):
+            setattr(out, f, float(u[k]))
+        return out
+
+    def coefficients(self) -> tuple[float, ...]:
+        """Flat (40,) tuple for the fast path: per (action, plane) ``(bias, kP, kI, kD)``, zeros if inactive."""
+        act = self.active()
+        out: list[float] = []
+        for a in range(len(ACTIONS)):
+            for p in range(2):
+                if act[a]:
+                    out.extend([float(self.bias[a, p]), *(float(v) for v in self.K[a, p])])
+                else:
+                    out.extend([0.0, 0.0, 0.0, 0.0])
+        return tuple(out)
+
+    def copy(self) -> GainMatrix:
+        g = GainMatrix()
+        g.K[:] = self.K
+        g.bias[:] = self.bias
+        g.enabled[:] = self.enabled
+        g.global_enable = self.global_enable
+        return g
+
+
+# --------------------------------------------------------------------------------------------------------------
+# the streaming pipeline
+
+
+class FusedFeedback:
+    """The per-tick Fused Feedback pipeline: measured fused pitch/roll and gait phase in, actions out.
+
+    Usage (every controller tick of ``config.dt`` seconds)::
+
+        fb = FusedFeedback(FeedbackConfig(), GainMatrix.from_dict({"FootAngleY.P": 0.3}), ExpectedAngles())
+        acts = fb.update(fused_pitch, fused_roll, gait_phase)
+        pose.foot_angle_y += acts.foot_angle_y ...
+
+    ``update`` returns the same :class:`FeedbackActions` object each tick (overwritten in place; copy it
+    if you keep it). After ``update`` the attributes ``exp_pitch``, ``exp_roll``, ``dev_pitch``, ``dev_roll``
+    and the six terms ``p_pitch, p_roll, i_pitch, i_roll, d_pitch, d_roll`` hold this tick's values;
+    :attr:`e` gives them as a tuple in E_LABELS order.
+    """
+
+    def __init__(
+        self,
+        config: FeedbackConfig | None = None,
+        gains: GainMatrix | None = None,
+        expected: ExpectedAngles | None = None,
+    ) -> None:
+        self.config = config if config is not None else FeedbackConfig()
+        self.expected = expected if expected is not None else ExpectedAngles()
+        c = self.config
+        self._mean_p_pitch = MeanFilter(c.p_filter_n)
+        self._mean_p_roll = MeanFilter(c.p_filter_n)
+        self._slope_pitch = WLBFSlope(c.d_filter_n, c.dt)
+        self._slope_roll = WLBFSlope(c.d_filter_n, c.dt)
+        self._int_pitch = HalfLifeIntegrator(c.i_half_life, c.dt, c.i_time_to_freeze, c.i_time_to_decay)
+        self._int_roll = HalfLifeIntegrator(c.i_half_life, c.dt, c.i_time_to_freeze, c.i_time_to_decay)
+        self._mean_i_pitch = MeanFilter(c.i_filter_n)
+        self._mean_i_roll = MeanFilter(c.i_filter_n)
+        self.actions = FeedbackActions()
+        self.set_gains(gains if gains is not None else GainMatrix())
+        self.reset()
+
+    def set_gains(self, gains: GainMatrix) -> None:
+        """Replace the gain matrix (takes effect at the next tick; filter state is kept)."""
+        self.gains = gains
+        self._coef = gains.coefficients()
+        self._i_used_pitch, self._i_used_roll = gains.i_used()
+
+    def set_expected(self, expected: ExpectedAngles) -> None:
+        """Replace the expected-angle sinusoids."""
+        self.expected = expected
+
+    def reset(self) -> None:
+        """Clear all filter state (start of a trial)."""
+        for f in (
+            self._mean_p_pitch,
+            self._mean_p_roll,
+            self._slope_pitch,
+            self._slope_roll,
+            self._int_pitch,
+            self._int_roll,
+            self._mean_i_pitch,
+            self._mean_i_roll,
+        ):
+            f.reset()
+        self.exp_pitch = self.exp_roll = 0.0
+        self.dev_pitch = self.dev_roll = 0.0
+        self.p_pitch = self.p_roll = self.i_pitch = self.i_roll = self.d_pitch = self.d_roll = 0.0
+        a = self.actions
+        for f in FeedbackActions.__slots__:
+            setattr(a, f, 0.0)
+
+    @property
+    def e(self) -> tuple[float, float, float, float, float, float]:
+        """This tick's feedback vector (P_pitch, P_roll, I_pitch, I_roll, D_pitch, D_roll)."""
+        return (self.p_pitch, self.p_roll, self.i_pitch, self.i_roll, self.d_pitch, self.d_roll)
+
+    def update(self, fused_pitch: float, fused_roll: float, phase: float) -> FeedbackActions:
+        """Advance one tick; returns the (reused) action object."""
+        c = self.config
+        ex = self.expected
+        sin = math.sin
+        exp_p = ex.pitch_offset + ex.pitch_mag * sin(phase - ex.pitch_phase)
+        exp_r = ex.roll_offset + ex.roll_mag * sin(phase - ex.roll_phase)
+        dp = fused_pitch - exp_p
+        dr = fused_roll - exp_r
+        self.exp_pitch = exp_p
+        self.exp_roll = exp_r
+        self.dev_pitch = dp
+        self.dev_roll = dr
+
+        # P: gainAll * SD(Mean_N(dev), r)
+        pp = c.p_gain_all_pitch * _sd(self._mean_p_pitch.update(dp), c.p_deadband_pitch)
+        pr = c.p_gain_all_roll * _sd(self._mean_p_roll.update(dr), c.p_deadband_roll)
+        # D: dGainAll * SD(WLBF slope, r_D)
+        dpt = c.d_gain_all_pitch * _sd(self._slope_pitch.update(dp), c.d_deadband_pitch)
+        drl = c.d_gain_all_roll * _sd(self._slope_roll.update(dr), c.d_deadband_roll)
+        # I: 1e-3 * iGainAll * Mean_N(Iacc)
+        ip = 1e-3 * c.i_gain_all_pitch * self._mean_i_pitch.update(self._int_pitch.update(dp, self._i_used_pitch))
+        ir = 1e-3 * c.i_gain_all_roll * self._mean_i_roll.update(self._int_roll.update(dr, self._i_used_roll))
+        self.p_pitch = pp
+        self.p_roll = pr
+        self.i_pitch = ip
+        self.i_roll = ir
+        self.d_pitch = dpt
+        self.d_roll = drl
+
+        k = self._coef
+        a = self.actions
+        a.arm_angle_x = k[0] + k[1] * pr + k[2] * ir + k[3] * drl
+        a.arm_angle_y = k[4] + k[5] * pp + k[6] * ip + k[7] * dpt
+        a.hip_angle_x = k[8] + k[9] * pr + k[10] * ir + k[11] * drl
+        a.hip_angle_y = k[12] + k[13] * pp + k[14] * ip + k[15] * dpt
+        a.foot_angle_cts_x = k[16] + k[17] * pr + k[18] * ir + k[19] * drl
+        a.foot_angle_cts_y = k[20] + k[21] * pp + k[22] * ip + k[23] * dpt
+        a.foot_angle_x = k[24] + k[25] * pr + k[26] * ir + k[27] * drl
+        a.foot_angle_y = k[28] + k[29] * pp + k[30] * ip + k[31] * dpt
+        a.com_shift_x = k[32] + k[33] * pr + k[34] * ir + k[35] * drl
+        a.com_shift_y = k[36] + k[37] * pp + k[38] * ip + k[39] * dpt
+        return a
+
+
+def _sd(x: float, r: float) -> float:
+    # smooth deadband, inlined copy of filters.smooth_deadband for the tick path
+    if r <= 0.0:
+        return x
+    if x >= 0.0:
+        return x * x / (4.0 * r) if x < 2.0 * r else x - r
+    return -x * x / (4.0 * r) if x > -2.0 * r else x + r
+
+
+# --------------------------------------------------------------------------------------------------------------
+# offline (vectorized) pipeline
+
+
+def feedback_offline(
+    pitch: np.ndarray,
+    roll: np.ndarray,
+    phase: np.ndarray | None,
+    config: FeedbackConfig | None = None,
+    expected: ExpectedAngles | None = None,
+    i_used: tuple[bool, bool] = (True, True),
+    exp_pitch: np.ndarray | None = None,
+    exp_roll: np.ndarray | None = None,
+) -> np.ndarray:
+    """The pipeline on whole arrays sampled every ``config.dt``: returns e of shape (n, 6) (E_LABELS order).
+
+    The expected angles come from ``expected`` at ``phase``, or are given directly as ``exp_pitch`` and
+    ``exp_roll`` (then ``phase`` may be None). ``i_used`` = (pitch, roll) integrator gating, constant over
+    the run. Equal to feeding :class:`FusedFeedback` tick by tick.
+    """
+    c = config if config is not None else FeedbackConfig()
+    pitch = np.asarray(pitch, dtype=float)
+    roll = np.asarray(roll, dtype=float)
+    if exp_pitch is None or exp_roll is None:
+        if phase is None:
+            raise ValueError("feedback_offline: give the gait phase or the expected angles")
+        ex = expected if expected is not None else ExpectedAngles()
+        exp_pitch = ex.pitch(np.asarray(phase, dtype=float))
+        exp_roll = ex.roll(np.asarray(phase, dtype=float))
+    dp = pitch - np.asarray(exp_pitch, dtype=float)
+    dr = roll - np.asarray(exp_roll, dtype=float)
+    e = np.empty((dp.size, 6))
+    e[:, 0] = c.p_gain_all_pitch * smooth_deadband_array(mean_filter(dp, c.p_filter_n), c.p_deadband_pitch)
+    e[:, 1] = c.p_gain_all_roll * smooth_deadband_array(mean_filter(dr, c.p_filter_n), c.p_deadband_roll)
+    for col, d, used, gain in ((2, dp, i_used[0], c.i_gain_all_pitch), (3, dr, i_used[1], c.i_gain_all_roll)):
+        acc = half_life_integrate(d, c.dt, c.i_half_life, used, c.i_time_to_freeze, c.i_time_to_decay)
+        e[:, col] = 1e-3 * gain * mean_filter(acc, c.i_filter_n)
+    e[:, 4] = c.d_gain_all_pitch * smooth_deadband_array(wlbf_slope(dp, c.d_filter_n, dt=c.dt), c.d_deadband_pitch)
+    e[:, 5] = c.d_gain_all_roll * smooth_deadband_array(wlbf_slope(dr, c.d_filter_n, dt=c.dt), c.d_deadband_roll)
+    return e
