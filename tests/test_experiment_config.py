@@ -1,0 +1,191 @@
+"""Experiment config validation: every error names the file, the key and the value."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from mfgait.errors import ConfigError, MfgaitError
+from mfgait.experiment.config import calibration_path_for, load_config
+
+BASE = """
+[experiment]
+name = "t"
+plane = "sagittal"
+seed = 3
+
+[parameters]
+"FootAngleY.P" = [0.0, 4.0]
+"FootAngleY.D" = { bounds = [0.0, 2.0], default = 0.5 }
+
+[fixed_gains]
+"ArmAngleY.P" = 1.5
+
+[sim]
+trials = 4
+average = "median"
+workers = 1
+
+[real]
+backend = "proxy"
+
+[sources]
+sim = 1.0
+real = 8.0
+
+[cost]
+s = 7.5
+gamma = 6.0
+lambda = 0.75
+psi_j = 25.0
+
+[model]
+s_tot = 10.0
+kappa = 0.6
+
+[stop]
+eps_kld = 0.01
+max_iter = 40
+max_real = 20
+"""
+
+
+def write(tmp_path: Path, text: str, name: str = "exp.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def replace(text: str, old: str, new: str) -> str:
+    assert old in text, old
+    return text.replace(old, new, 1)
+
+
+def test_valid_config_and_derived_values(tmp_path):
+    cfg = load_config(write(tmp_path, BASE))
+    assert cfg.names == ["FootAngleY.P", "FootAngleY.D"]
+    assert cfg.bounds == [(0.0, 4.0), (0.0, 2.0)]
+    assert cfg.parameters[1].default == 0.5
+    assert cfg.theta_max == [4.0, 2.0]  # default: the upper bounds
+    assert cfg.lengthscales == [0.5, 0.25]  # Sec. 5.2: theta_max / 8
+    assert cfg.gains({"FootAngleY.P": 1.0, "FootAngleY.D": 0.2}) == {
+        "ArmAngleY.P": 1.5, "FootAngleY.P": 1.0, "FootAngleY.D": 0.2}
+    spec = cfg.model_spec()
+    assert spec.std_sim == pytest.approx(6.0) and spec.std_err == pytest.approx(8.0)  # (5.13)
+    assert cfg.stop_rule().max_real == 20
+    assert cfg.sim.average == "median" and cfg.sim.trials == 4
+    assert cfg.costs == {"sim": 1.0, "real": 8.0}
+
+
+@pytest.mark.parametrize(
+    "old,new,fragments",
+    [
+        # unknown key, in a section and at the top level
+        ("trials = 4", "trials = 4\ntrails = 5", ["[sim] trails", "= 5", "unknown key"]),
+        ("[sources]", "[sourcez]\nx = 1\n[sources]", ["unknown section [sourcez]"]),
+        # wrong type
+        ("trials = 4", 'trials = "four"', ["[sim] trials", "'four'", "integer"]),
+        ("s = 7.5", 's = "big"', ["[cost] s", "'big'", "number"]),
+        ("workers = 1", "workers = true", ["[sim] workers", "True", "integer"]),
+        # bad bounds
+        ('"FootAngleY.P" = [0.0, 4.0]', '"FootAngleY.P" = [4.0, 1.0]', ['"FootAngleY.P"', "[4.0, 1.0]", "low must be < high"]),
+        ('"FootAngleY.P" = [0.0, 4.0]', '"FootAngleY.P" = [1.0, 1.0]', ["low must be < high"]),
+        ('"FootAngleY.P" = [0.0, 4.0]', '"FootAngleY.P" = [0.0, inf]', ['"FootAngleY.P"', "inf", "finite"]),
+        ('"FootAngleY.P" = [0.0, 4.0]', '"FootAngleY.P" = [0.0, nan]', ["nan", "finite"]),
+        ('"FootAngleY.P" = [0.0, 4.0]', '"FootAngleY.P" = [0.0]', ["[0.0]", "[low, high]"]),
+        ("default = 0.5", "default = 3.0", ['"FootAngleY.D".default', "3.0", "within the bounds"]),
+        # missing source (section and key)
+        ("sim = 1.0\nreal = 8.0", "sim = 1.0", ["[sources] real", "missing source cost"]),
+        ("[sources]\nsim = 1.0\nreal = 8.0", "", ["missing section [sources]"]),
+        ("real = 8.0", "real = 0.0", ["[sources] real", "0.0", "> 0"]),
+        # unknown gain name, and a gain of the other plane
+        ('"FootAngleY.P" = [0.0, 4.0]', '"FootAngelY.P" = [0.0, 4.0]', ['"FootAngelY.P"', "unknown gain name"]),
+        ('"ArmAngleY.P" = 1.5', '"ArmAngleY.Q" = 1.5', ["[fixed_gains]", '"ArmAngleY.Q"', "unknown gain name"]),
+        ('"FootAngleY.P" = [0.0, 4.0]', '"FootAngleX.P" = [0.0, 4.0]', ["FootAngleX.P", "lateral plane"]),
+        ('"ArmAngleY.P" = 1.5', '"FootAngleY.P" = 1.5', ["[fixed_gains]", "also a learned parameter"]),
+        # bad choice values
+        ('plane = "sagittal"', 'plane = "frontal"', ["[experiment] plane", "'frontal'", "sagittal, lateral"]),
+        ('average = "median"', 'average = "mode"', ["[sim] average", "'mode'", "mean, median"]),
+        ('backend = "proxy"', 'backend = "robot"', ["[real] backend", "'robot'", "proxy, operator, command"]),
+        ('backend = "proxy"', 'backend = "command"', ["[real] command", "missing"]),
+        ('name = "t"', 'name = "t"\nmethod = "ei"', ["[experiment] method", "'ei'", "mfes, random"]),
+        ("kappa = 0.6", 'kappa = 0.6\nkernel = "matern"', ["[model] kernel", "'matern'"]),
+        ("kappa = 0.6", "kappa = 1.5", ["[model] kappa", "1.5", "[0, 1]"]),
+        ("lambda = 0.75", "lambda = 2.0", ["[cost] lambda", "2.0"]),
+        ("s_tot = 10.0", "s_tot = -1.0", ["[model] s_tot", "-1.0", "> 0"]),
+        ("s_tot = 10.0", "s_tot = 10.0\nlengthscales = [1.0]", ["[model] lengthscales", "expected 2 values"]),
+        # bad budgets
+        ("max_real = 20", "max_real = 0", ["[stop] max_real", "0", ">= 1"]),
+        ("max_real = 20", "max_real = 50", ["[stop] max_real", "50", "exceeds max_iter = 40"]),
+        ("max_iter = 40", "max_iter = 4.5", ["[stop] max_iter", "4.5", "integer"]),
+        ("eps_kld = 0.01", "eps_kld = -0.01", ["[stop] eps_kld", "-0.01", "> 0"]),
+        ("eps_kld = 0.01", "eps_kld = 0.01\nv = 1.0", ["[stop] v", "1.0", "(0, 1)"]),
+        ("trials = 4", "trials = 0", ["[sim] trials", "0", ">= 1"]),
+        ("psi_j = 25.0", "psi_j = nan", ["[cost] psi_j", "nan", "finite"]),
+    ],
+)
+def test_each_bad_config_names_file_key_and_value(tmp_path, old, new, fragments):
+    path = write(tmp_path, replace(BASE, old, new))
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    msg = str(info.value)
+    assert str(path) in msg
+    for frag in fragments:
+        assert frag in msg, (frag, msg)
+    assert isinstance(info.value, MfgaitError)
+
+
+def test_no_stop_criterion_left_is_an_error(tmp_path):
+    text = replace(BASE, "eps_kld = 0.01\nmax_iter = 40\nmax_real = 20",
+                   'eps_kld = "none"\nmax_iter = "none"\nmax_real = "none"')
+    with pytest.raises(ConfigError, match="no stop criterion"):
+        load_config(write(tmp_path, text))
+
+
+def test_missing_file_and_bad_toml(tmp_path):
+    with pytest.raises(ConfigError, match="not found"):
+        load_config(tmp_path / "nope.toml")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        load_config(write(tmp_path, "[experiment\nname = 1"))
+
+
+def test_command_backend_accepts_string_or_list(tmp_path):
+    text = replace(BASE, 'backend = "proxy"', 'backend = "command"\ncommand = "python robot.py --fast"')
+    assert load_config(write(tmp_path, text)).real.command == ["python", "robot.py", "--fast"]
+    text = replace(BASE, 'backend = "proxy"', 'backend = "command"\ncommand = ["run me", "{params}"]')
+    assert load_config(write(tmp_path, text)).real.command == ["run me", "{params}"]
+
+
+def test_calibration_file_is_merged_and_validated(tmp_path):
+    path = write(tmp_path, BASE)
+    cal = calibration_path_for(path)
+    assert cal.name == "exp.calibration.toml"
+    cal.write_text("[model]\nmu_sim = 30.5\nmu_eps = -4.0\nnoise_sim = 0.3\n\n[measured]\nsim = [1.0]\n")
+    cfg = load_config(path)
+    assert cfg.calibration_path == cal
+    assert (cfg.model.mu_sim, cfg.model.mu_eps, cfg.model.noise_sim) == (30.5, -4.0, 0.3)
+    assert cfg.model.s_tot == 10.0  # not in the calibration: the config's value
+    assert load_config(path, use_calibration=False).model.mu_sim == 0.0
+    cal.write_text("[model]\nmu_sim = nan\n")
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    assert str(cal) in str(info.value) and "mu_sim" in str(info.value)
+    cal.write_text("[model]\nkappa = 0.1\n")
+    with pytest.raises(ConfigError, match="kappa"):
+        load_config(path)
+
+
+def test_example_configs_are_valid():
+    root = Path(__file__).resolve().parents[1] / "src" / "mfgait" / "examples"
+    paths = sorted(root.glob("*.toml"))
+    names = {p.stem for p in paths}
+    assert {"arm2d", "foot2d", "gait4d"} <= names
+    for p in paths:
+        if p.name.endswith(".calibration.toml"):
+            continue
+        cfg = load_config(p)
+        assert math.isfinite(cfg.cost.psi_j)
+        d = len(cfg.parameters)
+        assert cfg.stop.max_real is not None and cfg.stop.max_real <= (25 if d == 2 else 30)
