@@ -90,7 +90,8 @@ def test_valid_config_and_derived_values(tmp_path):
         ("s = 7.5", 's = "big"', ["[cost] s", "'big'", "number"]),
         ("workers = 1", "workers = true", ["[sim] workers", "True", "integer"]),
         # bad bounds
-        ('"FootAngleY.P" = [0.0, 4.0]', '"FootAngleY.P" = [4.0, 1.0]', ['"FootAngleY.P"', "[4.0, 1.0]", "low must be < high"]),
+        ('"FootAngleY.P" = [0.0, 4.0]', '"FootAngleY.P" = [4.0, 1.0]',
+         ['"FootAngleY.P"', "[4.0, 1.0]", "low must be < high"]),
         ('"FootAngleY.P" = [0.0, 4.0]', '"FootAngleY.P" = [1.0, 1.0]', ["low must be < high"]),
         ('"FootAngleY.P" = [0.0, 4.0]', '"FootAngleY.P" = [0.0, inf]', ['"FootAngleY.P"', "inf", "finite"]),
         ('"FootAngleY.P" = [0.0, 4.0]', '"FootAngleY.P" = [0.0, nan]', ["nan", "finite"]),

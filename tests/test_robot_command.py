@@ -13,6 +13,7 @@ from test_robot_operator import integral_coster, request
 
 SCRIPT = r'''
 import json, sys, os
+import numpy as np
 from mfgait.gait.trial_log import TrialLog
 mode = sys.argv[1]
 if mode == "stdin":
