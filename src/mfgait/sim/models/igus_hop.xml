@@ -44,6 +44,7 @@
   <worldbody>
     <light pos="0 0 3" dir="0 0 -1" directional="true"/>
     <geom name="floor" type="plane" size="0 0 0.05" material="grid" contype="1" conaffinity="1"/>
+    <!-- world extras -->
     <body name="trunk" pos="0 0 0.56">
       <freejoint name="root"/>
       <inertial pos="-0.017 0 0.019" mass="1.805" diaginertia="0.0164 0.0140 0.0065"/>

@@ -1,0 +1,32 @@
+"""MuJoCo simulation of the igus Humanoid Open Platform: model, worlds (sim and reality proxy), trial runner."""
+
+from mfgait.sim.runner import (
+    CONTROL_DT,
+    DEFAULT_EXPECTED,
+    DEFAULT_GAINS,
+    SimRunner,
+    TrialConfig,
+    TrialResult,
+    run_trial,
+    summarize,
+)
+from mfgait.sim.world import PROXY_WORLD, SIM_WORLD, WORLDS, Obstacle, Push, WorldConfig, get_world, load_world_toml
+
+__all__ = [
+    "CONTROL_DT",
+    "DEFAULT_EXPECTED",
+    "DEFAULT_GAINS",
+    "PROXY_WORLD",
+    "SIM_WORLD",
+    "WORLDS",
+    "Obstacle",
+    "Push",
+    "SimRunner",
+    "TrialConfig",
+    "TrialResult",
+    "WorldConfig",
+    "get_world",
+    "load_world_toml",
+    "run_trial",
+    "summarize",
+]

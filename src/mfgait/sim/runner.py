@@ -1,0 +1,326 @@
+"""The MuJoCo trial runner: one fresh, seeded trial of the gait with Fused Feedback (thesis Sec. 6.1).
+
+Protocol: the robot is placed in the halt pose (the resetter: a fresh state per trial), settles, walks on the
+spot for ``walk_in_place`` seconds, then forward for ``walk_forward`` seconds. The controller runs at 100 Hz
+(``nstep`` physics steps of at most 2 ms between ticks); the log is taken at the controller rate. A fall
+(trunk tilt or height beyond the limits) ends the trial and is flagged.
+
+Per-trial randomness (IMU noise and bias, initial joint and trunk perturbations, friction jitter) comes from
+``numpy.random.default_rng([seed, world_seed])``, so repeated trials differ as simulator runs do and the same
+seed reproduces a trial exactly.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from mfgait.errors import ConfigError
+from mfgait.gait.config import GaitConfig
+from mfgait.gait.engine import GaitEngine
+from mfgait.gait.feedback import GAIN_NAMES, ExpectedAngles, FeedbackConfig, FusedFeedback, GainMatrix
+from mfgait.gait.poses import JOINT_NAMES
+from mfgait.gait.trial_log import TrialLog
+from mfgait.sim.model import KP_FULL, RobotIndex, load_model, place_in_pose
+from mfgait.sim.world import Obstacle, WorldConfig, get_world
+
+CONTROL_DT = 0.01
+
+#: Hand-tuned reference gains of the simulated robot (the "expert" gains; see docs/SIM.md).
+DEFAULT_GAINS: dict[str, float] = {
+    "ArmAngleY.P": 1.0,
+    "ArmAngleY.D": 0.5,
+    "FootAngleY.P": 0.3,
+    "FootAngleY.D": 0.1,
+}
+
+#: Expected fused angles fitted to undisturbed open-loop walking in the sim world (benchmarks/fit_expected.py).
+DEFAULT_EXPECTED = ExpectedAngles()
+
+
+@dataclass(frozen=True)
+class TrialConfig:
+    """Trial protocol (durations in s; gcv in [-1, 1]; fall limits)."""
+
+    settle: float = 0.5
+    walk_in_place: float = 3.0
+    walk_forward: float = 10.0
+    gcv_x: float = 1.0  # forward command of the forward phase
+    gcv_y: float = 0.0
+    gcv_z: float = 0.0
+    fall_tilt: float = 0.8  # rad of trunk tilt from upright
+    fall_height: float = 0.32  # m, trunk origin height
+
+    def validate(self, source: str = "<trial>") -> None:
+        for n in ("settle", "walk_in_place", "walk_forward"):
+            v = getattr(self, n)
+            if not (isinstance(v, int | float) and math.isfinite(v) and 0 <= v <= 600):
+                raise ConfigError(f"{source}: trial duration {n} must be in [0, 600] s, got {v!r}")
+        if self.walk_in_place + self.walk_forward <= 0:
+            raise ConfigError(f"{source}: walk_in_place + walk_forward must be > 0 s, got "
+                              f"{self.walk_in_place!r} + {self.walk_forward!r}")
+        for n in ("gcv_x", "gcv_y", "gcv_z"):
+            v = getattr(self, n)
+            if not (isinstance(v, int | float) and -1 <= v <= 1):
+                raise ConfigError(f"{source}: {n} must be in [-1, 1], got {v!r}")
+        if not 0.1 <= self.fall_tilt <= 1.5:
+            raise ConfigError(f"{source}: fall_tilt must be in [0.1, 1.5] rad, got {self.fall_tilt!r}")
+
+    @property
+    def duration(self) -> float:
+        return self.walk_in_place + self.walk_forward
+
+
+@dataclass
+class TrialResult:
+    """A trial's log and its summary numbers (``summary`` holds the CLI's JSON keys)."""
+
+    log: TrialLog
+    summary: dict[str, Any] = field(default_factory=dict)
+
+
+def gains_matrix(gains: dict[str, float] | GainMatrix | None, source: str = "--gain") -> GainMatrix:
+    """A GainMatrix from named gains (unknown names raise ConfigError)."""
+    if isinstance(gains, GainMatrix):
+        return gains
+    return GainMatrix.from_dict(dict(gains or {}), source=source)
+
+
+def _obstacle_xml(obs: tuple[Obstacle, ...]) -> str:
+    parts = []
+    for i, o in enumerate(obs):
+        parts.append(f'<geom name="obstacle{i}" type="box" pos="{o.x} {o.y} {o.height / 2}" '
+                     f'size="{o.sx / 2} {o.sy / 2} {o.height / 2}" contype="1" conaffinity="1" '
+                     f'rgba="0.8 0.2 0.2 1"/>')
+    return "\n    ".join(parts)
+
+
+class SimRunner:
+    """Builds a world once and runs any number of seeded trials in it."""
+
+    def __init__(self, world: str | WorldConfig = "sim", gait: GaitConfig | None = None,
+                 feedback: FeedbackConfig | None = None, expected: ExpectedAngles | None = None,
+                 world_overrides: dict[str, Any] | None = None) -> None:
+        self.world = get_world(world, world_overrides)
+        self.world.validate()
+        self.gait_config = gait or GaitConfig()
+        self.feedback_config = feedback or FeedbackConfig()
+        self.expected = expected if expected is not None else DEFAULT_EXPECTED
+        w = self.world
+        self.model = m = load_model(_obstacle_xml(w.obstacles))
+        self.data = mujoco.MjData(m)
+        self.idx = idx = RobotIndex.of(m)
+        if list(idx.actuator) != list(range(len(JOINT_NAMES))):
+            raise RuntimeError("actuator order of the model does not match JOINT_NAMES")
+        self.nstep = max(1, int(round(CONTROL_DT / m.opt.timestep)))
+        # systematic world properties (fixed for all trials of this world)
+        self.engine = GaitEngine(self.gait_config, CONTROL_DT)
+        for a, (kfull, eff) in enumerate(zip(KP_FULL, self.engine.efforts, strict=True)):
+            kp = kfull * eff * w.servo_kp_scale
+            m.actuator_gainprm[a, 0] = kp
+            m.actuator_biasprm[a, 1] = -kp
+        m.dof_damping[idx.dof] *= w.servo_damping_scale
+        m.body_mass[idx.trunk] += w.trunk_mass_offset
+        m.body_ipos[idx.trunk] += np.asarray(w.trunk_com_offset)
+        for g in idx.soles:
+            m.geom_solref[g] = (w.contact_timeconst, w.contact_dampratio)
+        mujoco.mj_setConst(m, self.data)
+        wrng = np.random.default_rng([w.world_seed, 7])
+        self.joint_offsets = (wrng.standard_normal(len(JOINT_NAMES)) * w.joint_offset_std).tolist()
+        self.total_mass = float(np.sum(m.body_mass))
+        self.feedback = FusedFeedback(self.feedback_config, GainMatrix(), self.expected)
+        self.engine.feedback = self.feedback
+
+    # ------------------------------------------------------------------------------------------ one trial
+    def run(self, gains: dict[str, float] | GainMatrix | None = None, seed: int = 0,
+            trial: TrialConfig | None = None, recorder: Any = None, log_joints: bool = True) -> TrialResult:
+        """Run one trial; ``recorder`` (optional) gets ``recorder.frame(model, data)`` at its own rate."""
+        trial = trial or TrialConfig()
+        trial.validate()
+        gm = gains_matrix(gains)
+        wall0 = time.perf_counter()
+        m, d, idx, w = self.model, self.data, self.idx, self.world
+        rng = np.random.default_rng([int(seed), w.world_seed])
+        nj = len(JOINT_NAMES)
+        # --- fresh state (the resetter)
+        for g in idx.soles:
+            m.geom_friction[g, 0] = w.foot_friction * (1.0 + w.friction_jitter * rng.uniform(-1.0, 1.0))
+        eng = self.engine
+        eng.reset()
+        halt = list(eng.halt_positions)
+        init = np.asarray(halt) + rng.standard_normal(nj) * w.init_joint_noise
+        tilt = tuple(rng.standard_normal(2) * w.init_tilt_noise)
+        place_in_pose(m, d, idx, init, tilt=tilt)
+        offsets = self.joint_offsets
+        d.ctrl[:] = [h + o for h, o in zip(halt, offsets, strict=True)]
+        nstep = self.nstep
+        settle_ticks = int(round(trial.settle / CONTROL_DT))
+        for _ in range(settle_ticks):
+            mujoco.mj_step(m, d, nstep=nstep)
+            if recorder is not None:
+                recorder.frame(m, d)
+        # --- walking
+        fb = self.feedback
+        fb.set_gains(gm)
+        fb.set_expected(self.expected)
+        fb.reset()
+        n = int(round(trial.duration / CONTROL_DT))
+        fwd_tick = int(round(trial.walk_in_place / CONTROL_DT))
+        noise = (rng.standard_normal((n, 2)) * w.imu_noise).tolist()
+        bias = rng.standard_normal(2) * w.imu_bias_std
+        off_p = float(bias[0]) + w.imu_mount_pitch
+        off_r = float(bias[1]) + w.imu_mount_roll
+        sens_q: deque[tuple[float, float]] = deque(maxlen=w.sensor_latency + 1)
+        act_q: deque[list[float]] = deque(maxlen=w.actuation_latency + 1)
+        backlash = w.servo_backlash
+        qadr = idx.qpos
+        qa = idx.quat_adr
+        push = w.push
+        if push is not None:
+            p0 = int(round(push.time / CONTROL_DT))
+            p1 = p0 + max(1, int(round(push.duration / CONTROL_DT)))
+            ang = math.radians(push.direction_deg)
+            pforce = (push.force * math.cos(ang), push.force * math.sin(ang), 0.0)
+        else:
+            p0 = p1 = -1
+            pforce = (0.0, 0.0, 0.0)
+        cos_fall = math.cos(trial.fall_tilt)
+        # log buffers
+        L_t = np.arange(n) * CONTROL_DT
+        L_phase = np.zeros(n)
+        L_fp = np.zeros(n)
+        L_fr = np.zeros(n)
+        L_ep = np.zeros(n)
+        L_er = np.zeros(n)
+        L_e = np.zeros((n, 6))
+        L_qc = np.zeros((n, nj)) if log_joints else None
+        L_qm = np.zeros((n, nj)) if log_joints else None
+        L_pos = np.zeros((n, 3))
+        fell = False
+        fall_time = None
+        asin = math.asin
+        sensordata = d.sensordata
+        qpos = d.qpos
+        eng.set_command(0.0, 0.0, 0.0, walk=True)
+        k = 0
+        for k in range(n):
+            if k == fwd_tick:
+                eng.set_command(trial.gcv_x, trial.gcv_y, trial.gcv_z, walk=True)
+            qw, qx, qy, qz = sensordata[qa], sensordata[qa + 1], sensordata[qa + 2], sensordata[qa + 3]
+            sp = 2.0 * (qw * qy - qx * qz)
+            sr = 2.0 * (qw * qx + qy * qz)
+            nz = noise[k]
+            fp = asin(sp if -1.0 < sp < 1.0 else (1.0 if sp > 0 else -1.0)) + off_p + nz[0]
+            fr = asin(sr if -1.0 < sr < 1.0 else (1.0 if sr > 0 else -1.0)) + off_r + nz[1]
+            sens_q.append((fp, fr))
+            mp, mr = sens_q[0]
+            out = eng.step(k * CONTROL_DT, mp, mr)
+            act_q.append(out.positions)
+            target = act_q[0]
+            if backlash > 0.0:
+                q = qpos[qadr].tolist()
+                ctrl = []
+                for tj, qj, oj in zip(target, q, offsets, strict=True):
+                    err = tj + oj - qj
+                    if err > backlash:
+                        ctrl.append(tj + oj - backlash)
+                    elif err < -backlash:
+                        ctrl.append(tj + oj + backlash)
+                    else:
+                        ctrl.append(qj)
+                d.ctrl[:] = ctrl
+            else:
+                d.ctrl[:] = [tj + oj for tj, oj in zip(target, offsets, strict=True)]
+            if p0 <= k < p1:
+                d.xfrc_applied[idx.trunk, 0:3] = pforce
+            elif k == p1:
+                d.xfrc_applied[idx.trunk, 0:3] = 0.0
+            mujoco.mj_step(m, d, nstep=nstep)
+            # log (measured = what the gait saw this tick)
+            L_phase[k] = out.phase
+            L_fp[k] = mp
+            L_fr[k] = mr
+            L_ep[k] = fb.exp_pitch
+            L_er[k] = fb.exp_roll
+            L_e[k] = fb.e
+            if L_qc is not None:
+                L_qc[k] = out.positions
+                L_qm[k] = qpos[qadr]
+            L_pos[k] = qpos[0:3]
+            if recorder is not None:
+                recorder.frame(m, d)
+            tx, ty = qpos[4], qpos[5]
+            if qpos[2] < trial.fall_height or 1.0 - 2.0 * (tx * tx + ty * ty) < cos_fall:
+                fell = True
+                fall_time = float((k + 1) * CONTROL_DT)
+                break
+        d.xfrc_applied[idx.trunk, :] = 0.0
+        n_done = k + 1
+        wall = time.perf_counter() - wall0
+        sl = slice(0, n_done)
+        log = TrialLog(
+            t=L_t[sl], phase=L_phase[sl], fused_pitch=L_fp[sl], fused_roll=L_fr[sl], exp_pitch=L_ep[sl],
+            exp_roll=L_er[sl], e=L_e[sl], q_cmd=None if L_qc is None else L_qc[sl],
+            q_meas=None if L_qm is None else L_qm[sl], trunk_pos=L_pos[sl],
+            forward_start=trial.walk_in_place, fell=fell, fall_time=fall_time,
+            meta={"world": w.name, "seed": int(seed), "gains": gm.to_dict(nonzero_only=True),
+                  "trial": asdict(trial), "joint_names": list(JOINT_NAMES)},
+        )
+        sim_time = trial.settle + n_done * CONTROL_DT
+        return TrialResult(log, summarize(log, trial, wall, sim_time))
+
+
+def summarize(log: TrialLog, trial: TrialConfig, wall: float, sim_time: float) -> dict[str, Any]:
+    """The trial's summary: fall, distance and drift of the forward phase, speed, integrated |e_P| per plane."""
+    pos = log.trunk_pos
+    t = log.t
+    k0 = int(np.searchsorted(t, trial.walk_in_place - 1e-9))
+    if k0 < len(t):
+        start = pos[k0 - 1] if k0 > 0 else pos[0]
+        distance = float(pos[-1, 0] - start[0])
+        lateral = float(pos[-1, 1] - start[1])
+        dur = float(t[-1] + CONTROL_DT - trial.walk_in_place)
+        speed = distance / dur if dur > 0 else 0.0
+    else:
+        distance = lateral = speed = 0.0
+    cost_sag = float(np.sum(np.abs(log.e[:, 0])) * CONTROL_DT)
+    cost_lat = float(np.sum(np.abs(log.e[:, 1])) * CONTROL_DT)
+    return {
+        "fell": bool(log.fell),
+        "fall_time": log.fall_time,
+        "distance": distance,
+        "lateral_drift": abs(lateral),
+        "speed": speed,
+        "cost_sagittal": cost_sag,
+        "cost_lateral": cost_lat,
+        "realtime_factor": sim_time / wall if wall > 0 else float("inf"),
+        "wall_time": wall,
+        "sim_time": sim_time,
+        "world": log.meta.get("world"),
+        "seed": log.meta.get("seed"),
+    }
+
+
+_RUNNERS: dict[tuple, SimRunner] = {}
+
+
+def run_trial(gains: dict[str, float] | GainMatrix | None = None, world: str | WorldConfig = "sim", seed: int = 0,
+              trial: TrialConfig | None = None, world_overrides: dict[str, Any] | None = None,
+              **kwargs: Any) -> TrialResult:
+    """Run one trial in a cached :class:`SimRunner` of ``world`` (convenience wrapper)."""
+    w = get_world(world, world_overrides)
+    key = (repr(w),)
+    runner = _RUNNERS.get(key)
+    if runner is None:
+        runner = _RUNNERS[key] = SimRunner(w)
+    return runner.run(gains, seed, trial, **kwargs)
+
+
+__all__ = ["SimRunner", "TrialConfig", "TrialResult", "run_trial", "summarize", "DEFAULT_GAINS",
+           "DEFAULT_EXPECTED", "GAIN_NAMES", "CONTROL_DT"]
