@@ -1,0 +1,131 @@
+"""``mfgait bench``: sample-efficiency comparison of the methods on two-source problems, or ``--speed``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+from mfgait.errors import ConfigError
+
+
+def _methods(text: str) -> list[str]:
+    from mfgait.bo import METHODS
+
+    out = [m.strip() for m in text.split(",") if m.strip()]
+    bad = [m for m in out if m not in METHODS]
+    if bad or not out:
+        raise argparse.ArgumentTypeError(f"unknown method {bad[0] if bad else text!r}; choose from {','.join(METHODS)}")
+    return out
+
+
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from exc
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return v
+
+
+def _count(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from exc
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
+    return v
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "bench", help="benchmark the optimization methods on two-source problems",
+        description="Run each method on a two-source problem for several seeds until a total cost budget is "
+                    "spent; print median and quartiles of inference regret at 25/50/75/100%% of the budget. "
+                    "With --speed: seconds per ask() against the number of observations.",
+    )
+    p.add_argument("--problem", default="forrester",
+                   help="built-in problem (forrester, currin, park, branin, hartmann3, gp-prior-1d, gp-prior-2d, "
+                        "gp-prior-2d@SEED) or module:attr")
+    p.add_argument("--methods", type=_methods, default=["mfes", "es", "ei", "random"],
+                   help="comma-separated methods (default mfes,es,ei,random)")
+    p.add_argument("--seeds", type=_count, default=10, help="number of seeds 0..N-1 (default 10)")
+    p.add_argument("--budget", type=_positive, default=60.0, help="total cost budget per run (default 60)")
+    p.add_argument("--sim-cost", type=_positive, default=None, help="override the problem's sim cost")
+    p.add_argument("--real-cost", type=_positive, default=None, help="override the problem's real cost")
+    p.add_argument("--init-real", type=_count, default=2, help="initial real points (all methods; default 2)")
+    p.add_argument("--init-sim", type=_count, default=2, help="initial sim points (mfes only; default 2)")
+    p.add_argument("--option", action="append", default=[], metavar="KEY=JSON",
+                   help="an option passed to the method (repeatable), e.g. --option n_representers=50")
+    p.add_argument("--workdir", type=Path, default=None, help="keep the study databases here (default: temporary)")
+    p.add_argument("--json", type=Path, default=None, help="write the full result (traces) as JSON here")
+    p.add_argument("--speed", action="store_true", help="run the speed benchmark instead")
+    p.add_argument("--repeats", type=_count, default=3, help="--speed: asks timed per setting (default 3)")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(func=run)
+
+
+def _options(items: list[str]) -> dict:
+    out = {}
+    for item in items:
+        key, sep, val = item.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"--option {item!r}: expected KEY=VALUE")
+        try:
+            out[key] = json.loads(val)
+        except json.JSONDecodeError:
+            out[key] = val
+    return out
+
+
+def _write_json(path: Path | None, result: dict) -> None:
+    if path is None:
+        return
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(result, indent=1) + "\n")
+    except OSError as exc:
+        raise ConfigError(f"--json {path}: cannot write ({exc})") from exc
+
+
+def run(args: argparse.Namespace) -> int:
+    progress = None if args.quiet else sys.stderr
+    options = _options(args.option)
+    result: dict
+    if args.speed:
+        from mfgait.bench.speed import format_speed, run_speed
+
+        opts = {"n_representers": 50, **options}
+        result = run_speed(repeats=max(1, args.repeats), options=opts, progress=progress)
+        result["command"] = "mfgait " + " ".join(sys.argv[1:]) if sys.argv[1:2] == ["bench"] else None
+        _write_json(args.json, result)
+        print(format_speed(result))
+        return 0
+
+    from mfgait.bench.problems import load_problem
+    from mfgait.bench.runner import format_table, run_benchmark
+
+    problem = load_problem(args.problem)
+    if args.sim_cost is not None or args.real_cost is not None:
+        costs = dict(problem.costs)
+        if args.sim_cost is not None:
+            costs["sim"] = args.sim_cost
+        if args.real_cost is not None:
+            costs["real"] = args.real_cost
+        problem.costs = costs
+    if progress is not None:
+        print(f"mfgait bench: {args.problem}, methods {','.join(args.methods)}, {args.seeds} seeds, "
+              f"budget {args.budget:g}, costs {problem.costs}", file=progress, flush=True)
+    result = run_benchmark(problem, args.methods, list(range(args.seeds)), args.budget, args.workdir,
+                           args.init_real, args.init_sim, options, progress=progress, problem_name=args.problem)
+    _write_json(args.json, result)
+    if getattr(problem, "optimum", None) is None:
+        print("(the problem has no 'optimum': regret is not available; see rec_value in the JSON)")
+    print(format_table(result["summary"], result["budgets"],
+                       f"inference regret on {args.problem}: median [q25, q75] (median real evaluations), "
+                       f"{args.seeds} seeds, costs {problem.costs}"))
+    return 0
