@@ -64,8 +64,9 @@ def test_csv_reader_errors(tmp_path):
     p = tmp_path / "x.csv"
     good = "# a: 1\nt,fused_pitch\n0.0,0.1\n0.01,0.2\n"
     p.write_text(good)
-    header, cols, names = read_csv_table(p)
-    assert header == {"a": 1} and names == ["t", "fused_pitch"] and cols["fused_pitch"].tolist() == [0.1, 0.2]
+    tab = read_csv_table(p)
+    assert tab.header == {"a": 1} and tab.names == ["t", "fused_pitch"]
+    assert tab.columns["fused_pitch"].tolist() == [0.1, 0.2] and tab.line_of(1) == 4
     cases = {
         "": "empty file",
         "# only: comments\n": "no column header",

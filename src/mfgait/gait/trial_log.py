@@ -32,7 +32,7 @@ import numpy as np
 
 from mfgait.errors import LogFormatError
 
-__all__ = ["TrialLog", "read_csv_table", "E_COLUMNS", "N_JOINTS"]
+__all__ = ["TrialLog", "CsvTable", "read_csv_table", "E_COLUMNS", "N_JOINTS"]
 
 E_COLUMNS: tuple[str, ...] = ("e_P_pitch", "e_P_roll", "e_I_pitch", "e_I_roll", "e_D_pitch", "e_D_roll")
 N_JOINTS = 20
@@ -96,15 +96,15 @@ class TrialLog:
             a = getattr(self, name)
             bad = np.flatnonzero(~np.isfinite(a))
             if bad.size:
-                raise LogFormatError(f"TrialLog.{name}[{bad[0]}] is not finite: {a[bad[0]]!r}")
+                raise LogFormatError(f"TrialLog.{name}[{bad[0]}] is not finite: {float(a[bad[0]])!r}")
         if n > 1:
             dt = np.diff(self.t)
             bad = np.flatnonzero(dt <= 0)
             if bad.size:
                 k = int(bad[0]) + 1
                 raise LogFormatError(
-                    f"TrialLog.t must be strictly increasing: t[{k}] = {self.t[k]!r} "
-                    f"after t[{k - 1}] = {self.t[k - 1]!r}"
+                    f"TrialLog.t must be strictly increasing: t[{k}] = {float(self.t[k])!r} "
+                    f"after t[{k - 1}] = {float(self.t[k - 1])!r}"
                 )
         self.fell = bool(self.fell)
         self.forward_start = None if self.forward_start is None else float(self.forward_start)
@@ -180,8 +180,8 @@ class TrialLog:
     @classmethod
     def load_csv(cls, path: str | Path) -> TrialLog:
         """Read a CSV written by :meth:`save_csv` (strict: the required columns must be present)."""
-        header, cols, _ = read_csv_table(path)
-        return cls.from_columns(header, cols, source=str(path))
+        table = read_csv_table(path)
+        return cls.from_columns(table.header, table.columns, source=str(path))
 
     @classmethod
     def from_columns(cls, header: dict[str, object], cols: dict[str, np.ndarray], source: str = "log") -> TrialLog:
@@ -275,10 +275,26 @@ def _as_bool(v, name: str, source: str) -> bool:
     raise LogFormatError(f"{source}: header {name!r} must be true or false, got {v!r}")
 
 
-def read_csv_table(path: str | Path) -> tuple[dict[str, object], dict[str, np.ndarray], list[str]]:
+@dataclass
+class CsvTable:
+    """A parsed CSV log: header facts, numeric columns, column names in file order, and the file line
+    number (1-based) of the first data row, so that row ``k`` is on line ``first_line + k``."""
+
+    path: Path
+    header: dict[str, object]
+    columns: dict[str, np.ndarray]
+    names: list[str]
+    first_line: int
+
+    def line_of(self, row: int) -> int:
+        """File line number of data row ``row`` (0-based)."""
+        return self.first_line + int(row)
+
+
+def read_csv_table(path: str | Path) -> CsvTable:
     """Read a CSV with ``# key: value`` header lines, one column-name row and numeric rows.
 
-    Returns (header, columns by name, column names in file order). Header values are parsed as JSON when
+    Header values are parsed as JSON when
     possible, else kept as stripped strings. Raises LogFormatError (naming the file, line and column) for an
     unreadable or empty file, duplicate or empty column names, no data rows, a row with the wrong number of
     fields (``truncated file`` when it is the last line and the file does not end in a newline), a value that
@@ -353,4 +369,4 @@ def read_csv_table(path: str | Path) -> tuple[dict[str, object], dict[str, np.nd
         raise LogFormatError(f"{path}: no data rows after the column header (line {header_line})")
     data = np.asarray(rows, dtype=float)
     cols = {name: data[:, c].copy() for c, name in enumerate(names)}
-    return header, cols, names
+    return CsvTable(path=path, header=header, columns=cols, names=names, first_line=header_line + 1)
