@@ -1,0 +1,121 @@
+"""The peer benchmark's own machinery (no peer library needed): recommendation rule, run loop, statistics."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks.peers.common import PeerProposal, from_unit, minimize_mean, to_unit  # noqa: E402
+from benchmarks.peers.loop import run_peer  # noqa: E402
+from benchmarks.peers.report import BEGIN, END, n_real_at, quartiles, regret_at, replace_section  # noqa: E402
+
+
+def _forrester(x):
+    return (6 * x - 2) ** 2 * np.sin(12 * x - 4)
+
+
+class ForresterPair:
+    """Local two-source Forrester (trap low fidelity), independent of mfgait.bench."""
+
+    bounds = [(0.0, 1.0)]
+    costs = {"sim": 1.0, "real": 3.0}
+    optimum = -6.020740055767083
+
+    def __call__(self, x, source):
+        x = float(np.asarray(x).reshape(-1)[0])
+        f = _forrester(x)
+        return f if source == "real" else 0.5 * f + 10 * (x - 0.5) + 5
+
+
+def test_unit_scaling_roundtrip():
+    b = np.array([[-5.0, 10.0], [0.0, 15.0]])
+    X = np.array([[-5.0, 0.0], [10.0, 15.0], [2.5, 7.5]])
+    U = to_unit(X, b)
+    np.testing.assert_allclose(U, [[0, 0], [1, 1], [0.5, 0.5]])
+    np.testing.assert_allclose(from_unit(U, b), X)
+
+
+def test_minimize_mean_matches_brute_force():
+    # Forrester on [0, 1] has its global minimum at 0.75725 and a local one near 0.14; a grid decides.
+    grid = np.linspace(0, 1, 200001)
+    x_star = grid[np.argmin(_forrester(grid))]
+    u = minimize_mean(lambda U: _forrester(U[:, 0]), 1, np.random.default_rng(0), n_random=50)
+    assert abs(u[0] - x_star) < 1e-4
+    # 2-D bowl with its minimum on the boundary: the box constraint must hold
+    u2 = minimize_mean(lambda U: (U[:, 0] - 1.3) ** 2 + (U[:, 1] - 0.25) ** 2, 2, np.random.default_rng(1))
+    np.testing.assert_allclose(u2, [1.0, 0.25], atol=1e-4)
+
+
+class _ScriptedPeer:
+    """Proposes from a fixed script; its recommendation is the best real point seen (so regret is checkable)."""
+
+    name = "scripted"
+
+    def __init__(self, script):
+        self.script = list(script)
+        self.calls = 0
+
+    def _best_real(self, X, delta, y):
+        real = delta == 1
+        return X[real][np.argmin(y[real])]
+
+    def propose(self, bounds, costs, X, delta, y, seed):
+        x, s = self.script[self.calls]
+        self.calls += 1
+        info = {"seconds": 0.5, "fit_s": 0.2, "acq_s": 0.3, "cpu_s": 0.4}
+        return PeerProposal(np.array([x]), s, self._best_real(X, delta, y), info)
+
+    def recommend(self, bounds, X, delta, y, seed):
+        return self._best_real(X, delta, y)
+
+
+def _regret(problem, x):
+    return problem(x, "real") - problem.optimum
+
+
+def test_run_loop_budget_costs_and_regret():
+    prob = ForresterPair()
+    X0 = np.array([[0.1], [0.5], [0.9]])
+    d0 = np.array([0, 0, 1])
+    script = [(0.2, "sim"), (0.75, "real"), (0.3, "sim"), (0.76, "real"), (0.4, "real")]
+    peer = _ScriptedPeer(script)
+    # init cost 1 + 1 + 3 = 5; then +1 -> 6, +3 -> 9, +1 -> 10, next real would be 13 > 12: stop
+    tr = run_peer(prob, peer, seed=0, budget=12.0, X0=X0, delta0=d0, regret=_regret)
+    assert tr["init_cost"] == 5.0
+    assert tr["cost"] == [6.0, 9.0, 10.0]
+    assert tr["n_real"] == [1, 2, 2]
+    assert tr["source"] == ["sim", "real", "sim"]
+    r09 = _forrester(0.9) - prob.optimum
+    r075 = _forrester(0.75) - prob.optimum
+    assert tr["regret0"] == pytest.approx(r09)
+    assert tr["regret"] == pytest.approx([r09, r075, r075])
+    assert regret_at(tr, 5.5) == pytest.approx(r09)
+    assert regret_at(tr, 9.0) == pytest.approx(r075)
+    assert n_real_at(tr, 5.5) == 1 and n_real_at(tr, 12) == 2
+    assert tr["seconds"] == [0.5, 0.5, 0.5]
+
+
+def test_quartiles_match_numpy_and_ignore_nan():
+    v = [3.0, 1.0, 4.0, 1.0, 5.0, 9.0, float("nan")]
+    q = quartiles(v)
+    np.testing.assert_allclose(q, np.percentile([3, 1, 4, 1, 5, 9], [25, 50, 75]))
+    assert all(np.isnan(quartiles([])))
+
+
+def test_replace_section_keeps_the_rest(tmp_path):
+    f = tmp_path / "RESULTS.md"
+    f.write_text("# Results\n\nmfgait part A\n")
+    replace_section(f, "peer table v1")
+    t1 = f.read_text()
+    assert t1.startswith("# Results\n\nmfgait part A\n") and f"{BEGIN}\npeer table v1\n{END}" in t1
+    f.write_text(t1 + "\n## later mfgait part B\n")
+    replace_section(f, "peer table v2")
+    t2 = f.read_text()
+    assert "peer table v1" not in t2 and "peer table v2" in t2
+    assert t2.startswith("# Results\n\nmfgait part A\n") and t2.endswith("## later mfgait part B\n")
+    assert t2.count(BEGIN) == 1
