@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from mfgait import cost
 from mfgait.experiment.config import ExperimentConfig
 from mfgait.robot.outcome import TrialOutcome
 
@@ -24,27 +25,13 @@ def penalty(cfg: ExperimentConfig, params: dict[str, float]) -> float:
     """nu(theta) of Eq. (5.6) for the learned parameters, with the config's s, gamma, lambda, theta_max."""
     theta = np.array([params[n] for n in cfg.names], dtype=float)
     c = cfg.cost
-    return _penalty(theta, c.s, c.gamma, c.lam, np.asarray(cfg.theta_max, dtype=float))
-
-
-def _penalty(theta: np.ndarray, s: float, gamma: float, lam: float, theta_max: np.ndarray) -> float:
-    try:
-        from mfgait.cost import penalty as cost_penalty  # the cost engineer's implementation
-    except ImportError:  # pragma: no cover - only while mfgait.cost is being built
-        z = -gamma * (float(np.linalg.norm(theta)) - lam * float(np.linalg.norm(theta_max)))
-        return float(s / (1.0 + math.exp(min(max(z, -700.0), 700.0))))
-    return float(cost_penalty(theta, s=s, gamma=gamma, lam=lam, theta_max=theta_max))
+    return float(cost.penalty(theta, s=c.s, gamma=c.gamma, lam=c.lam, theta_max=np.asarray(cfg.theta_max)))
 
 
 def j_max(cfg: ExperimentConfig, source: str) -> float:
     """J_i,max = mu_i + psi_J (5.11); mu_real = mu_sim + mu_eps is the real source's prior mean."""
     mu = cfg.model.mu_sim + (cfg.model.mu_eps if source == "real" else 0.0)
-    return float(mu + cfg.cost.psi_j)
-
-
-def clip(value: float, jmax: float) -> float:
-    """J_hat = min(J, J_max) (5.12)."""
-    return float(min(value, jmax))
+    return cost.j_max(mu, cfg.cost.psi_j)
 
 
 def sim_value(cfg: ExperimentConfig, params: dict[str, float], outcomes: list[TrialOutcome]) -> tuple[float, dict]:
@@ -58,9 +45,9 @@ def sim_value(cfg: ExperimentConfig, params: dict[str, float], outcomes: list[Tr
         if not math.isfinite(o.cost) and not o.fell:
             raise ValueError(f"simulated trial (seed {o.seed}) gave a non-finite cost {o.cost!r}")
         per.append(jm - nu if o.fell else float(o.cost))  # a fall counts as J_max once nu is added back
-    avg = float(np.median(per)) if cfg.sim.average == "median" else float(np.mean(per))
-    total = avg + nu
-    value = clip(total, jm)
+    avg = cost.average_trials(per, cfg.sim.average)
+    total = cost.averaged_cost(per, nu, cfg.sim.average)  # (5.9)/(5.10)
+    value = cost.clip_cost(total, jm)  # (5.12)
     attrs: dict[str, Any] = {
         "runs": [o.to_dict() for o in outcomes],
         "run_costs": [float(o.cost) if math.isfinite(o.cost) else None for o in outcomes],
@@ -83,6 +70,6 @@ def real_value(cfg: ExperimentConfig, params: dict[str, float], integral: float 
         return jm, {"fell": True, "integral": integral, "penalty": nu, "j_max": jm, "clipped": True}
     if integral is None or not math.isfinite(integral):
         raise ValueError(f"real trial gave a non-finite cost {integral!r}")
-    total = float(integral) + nu
-    return clip(total, jm), {"fell": False, "integral": float(integral), "penalty": nu, "j_max": jm,
+    total = cost.averaged_cost([float(integral)], nu)  # (5.7)/(5.8)
+    return cost.clip_cost(total, jm), {"fell": False, "integral": float(integral), "penalty": nu, "j_max": jm,
                              "clipped": bool(total > jm)}

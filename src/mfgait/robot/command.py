@@ -114,7 +114,8 @@ class CommandBackend:
         except MfgaitError as exc:
             raise TrialFailed(f"bad log from the command ({log_path}): {exc}") from None
         detail["log"] = info
-        return RealResult(kind="cost", cost=float(cost), log_path=str(log_path), detail=detail)
+        kind = "fall" if info.get("fell") else "cost"  # a log whose header says fell: true
+        return RealResult(kind=kind, cost=float(cost), log_path=str(log_path), detail=detail)
 
     def close(self) -> None:
         pass

@@ -159,6 +159,9 @@ class OperatorConsole:
         if not math.isfinite(cost) or cost < 0:
             self._say(f"  the log gives an invalid cost ({cost!r}); not used.")
             return None
+        if info.get("fell"):
+            self._say("  the log says the robot fell: this is recorded as a fall.")
+            return RealResult(kind="fall", cost=float(cost), log_path=str(path.resolve()), detail={"log": info})
         return RealResult(kind="cost", cost=float(cost), log_path=str(path.resolve()), detail={"log": info})
 
     def _confirm(self, request: RealRequest, result: RealResult) -> bool:
