@@ -194,3 +194,20 @@ def test_streaming_actions_equal_matrix_actions():
     assert fb.dev_pitch == pytest.approx(pitch[-1] - fb.exp_pitch)
     fb.reset()
     assert fb.e == (0.0,) * 6 and fb.actions.arm_angle_y == 0.0
+
+
+@pytest.mark.parametrize("i_n", [1, 4])
+def test_zero_deadbands_and_filter_lengths_online_equals_offline(i_n):
+    t, phase, pitch, roll = walk_signals(n=700, seed=11)
+    cfg = FeedbackConfig(p_filter_n=1, p_deadband_pitch=0.0, p_deadband_roll=0.0, d_filter_n=2,
+                         d_deadband_pitch=0.0, d_deadband_roll=0.0, i_filter_n=i_n, i_half_life=0.3)
+    fb = FusedFeedback(cfg, GainMatrix.from_dict({"HipAngleY.I": 1.0}), ExpectedAngles())
+    E = []
+    for p, r, m in zip(pitch, roll, phase, strict=True):
+        fb.update(float(p), float(r), float(m))
+        E.append(fb.e)
+    E = np.array(E)
+    assert E[:, 0] == pytest.approx(pitch, abs=1e-15)  # N = 1, r = 0: P is the deviation itself
+    assert E[1:, 4] == pytest.approx(0.2 * np.diff(pitch) / 0.01, abs=1e-9)  # 2-point slope
+    off = feedback_offline(pitch, roll, phase, cfg, ExpectedAngles(), i_used=(True, False))
+    assert off == pytest.approx(E, abs=1e-10)

@@ -46,9 +46,8 @@ import numpy as np
 
 from mfgait.errors import ConfigError
 from mfgait.gait.filters import (
-    HalfLifeIntegrator,
-    MeanFilter,
     WLBFSlope,
+    half_life_factor,
     half_life_integrate,
     mean_filter,
     smooth_deadband_array,
@@ -219,7 +218,7 @@ def fit_sinusoid(mu: np.ndarray, angle: np.ndarray) -> tuple[float, float, float
     return float(c), float(mag), float(phase)
 
 
-@dataclass
+@dataclass(frozen=True)
 class ExpectedAngles:
     """Expected fused pitch and roll as sinusoids in the gait phase (cap_gait ``expected{X,Y}Sin*``)."""
 
@@ -425,6 +424,148 @@ class GainMatrix:
 # the streaming pipeline
 
 
+class _PlaneChannel:
+    """P, I and D of one plane in a single O(1) update.
+
+    This is :class:`~mfgait.gait.filters.MeanFilter` (P), :class:`~mfgait.gait.filters.WLBFSlope` (D),
+    :class:`~mfgait.gait.filters.HalfLifeIntegrator` plus a mean filter (I) and the smooth deadband, inlined
+    into one method so that a controller tick pays one Python call per plane instead of eight. The tests
+    check it against those classes' formulas and the offline pipeline.
+    """
+
+    __slots__ = (
+        "np_", "nd", "ni", "rp", "gp", "rd", "gd", "gi", "a", "dt", "freeze", "decay",
+        "pbuf", "pi", "pc", "ps",
+        "dbuf", "di", "dc", "dS", "dT", "dsk", "dden",
+        "ibuf", "ii", "ic", "isum", "iacc", "unused",
+    )  # fmt: skip
+
+    def __init__(self, c: FeedbackConfig, plane: str) -> None:
+        self.np_, self.nd, self.ni = c.p_filter_n, c.d_filter_n, c.i_filter_n
+        if plane == "pitch":
+            self.rp, self.gp = float(c.p_deadband_pitch), float(c.p_gain_all_pitch)
+            self.rd, self.gd = float(c.d_deadband_pitch), float(c.d_gain_all_pitch)
+            self.gi = 1e-3 * float(c.i_gain_all_pitch)
+        else:
+            self.rp, self.gp = float(c.p_deadband_roll), float(c.p_gain_all_roll)
+            self.rd, self.gd = float(c.d_deadband_roll), float(c.d_gain_all_roll)
+            self.gi = 1e-3 * float(c.i_gain_all_roll)
+        self.dt = float(c.dt)
+        self.a = half_life_factor(self.dt, float(c.i_half_life))
+        self.freeze, self.decay = float(c.i_time_to_freeze), float(c.i_time_to_decay)
+        self.pbuf = [0.0] * self.np_
+        self.dbuf = [0.0] * self.nd
+        self.ibuf = [0.0] * self.ni
+        slope = WLBFSlope(self.nd, self.dt)  # reuse its precomputed least-squares denominators
+        self.dsk, self.dden = slope._sk, slope._den
+        self.reset()
+
+    def reset(self) -> None:
+        for buf in (self.pbuf, self.dbuf, self.ibuf):
+            for k in range(len(buf)):
+                buf[k] = 0.0
+        self.pi = self.pc = 0
+        self.ps = 0.0
+        self.di = self.dc = 0
+        self.dS = self.dT = 0.0
+        self.ii = self.ic = 0
+        self.isum = self.iacc = 0.0
+        self.unused = 0
+
+    def update(self, x: float, used: bool) -> tuple[float, float, float]:
+        """One sample of the deviation in; (P, I, D) out."""
+        # P: mean filter, then smooth deadband
+        n = self.np_
+        buf = self.pbuf
+        i = self.pi
+        if self.pc < n:
+            self.pc += 1
+            self.ps += x
+        else:
+            self.ps += x - buf[i]
+        buf[i] = x
+        i += 1
+        if i == n:
+            i = 0
+            self.ps = math.fsum(buf)
+        self.pi = i
+        v = self.ps / self.pc
+        r = self.rp
+        if r > 0.0:
+            if v >= 0.0:
+                v = v * v / (4.0 * r) if v < 2.0 * r else v - r
+            else:
+                v = -v * v / (4.0 * r) if v > -2.0 * r else v + r
+        p = self.gp * v
+
+        # D: least-squares slope over the last nd samples, then smooth deadband
+        n = self.nd
+        buf = self.dbuf
+        i = self.di
+        m = self.dc
+        if m < n:
+            self.dT += m * x
+            self.dS += x
+            m += 1
+            self.dc = m
+        else:
+            y0 = buf[i]
+            self.dT += (n - 1) * x - (self.dS - y0)
+            self.dS += x - y0
+        buf[i] = x
+        i += 1
+        if i == n:
+            i = 0
+            self.dS = math.fsum(buf)
+            T = 0.0
+            for k in range(1, n):
+                T += k * buf[k]
+            self.dT = T
+        self.di = i
+        if m < 2:
+            v = 0.0
+        else:
+            v = (m * self.dT - self.dsk[m] * self.dS) * self.dden[m]
+            r = self.rd
+            if r > 0.0:
+                if v >= 0.0:
+                    v = v * v / (4.0 * r) if v < 2.0 * r else v - r
+                else:
+                    v = -v * v / (4.0 * r) if v > -2.0 * r else v + r
+        d = self.gd * v
+
+        # I: gated half-life integrator, then mean filter
+        if used:
+            self.unused = 0
+        else:
+            self.unused += 1
+        u = self.unused * self.dt
+        if u <= self.freeze:
+            self.iacc = x + self.a * self.iacc
+        elif u > self.decay:
+            self.iacc = self.a * self.iacc
+        acc = self.iacc
+        n = self.ni
+        if n == 1:
+            v = acc
+        else:
+            buf = self.ibuf
+            i = self.ii
+            if self.ic < n:
+                self.ic += 1
+                self.isum += acc
+            else:
+                self.isum += acc - buf[i]
+            buf[i] = acc
+            i += 1
+            if i == n:
+                i = 0
+                self.isum = math.fsum(buf)
+            self.ii = i
+            v = self.isum / self.ic
+        return p, self.gi * v, d
+
+
 class FusedFeedback:
     """The per-tick Fused Feedback pipeline: measured fused pitch/roll and gait phase in, actions out.
 
@@ -447,17 +588,10 @@ class FusedFeedback:
         expected: ExpectedAngles | None = None,
     ) -> None:
         self.config = config if config is not None else FeedbackConfig()
-        self.expected = expected if expected is not None else ExpectedAngles()
-        c = self.config
-        self._mean_p_pitch = MeanFilter(c.p_filter_n)
-        self._mean_p_roll = MeanFilter(c.p_filter_n)
-        self._slope_pitch = WLBFSlope(c.d_filter_n, c.dt)
-        self._slope_roll = WLBFSlope(c.d_filter_n, c.dt)
-        self._int_pitch = HalfLifeIntegrator(c.i_half_life, c.dt, c.i_time_to_freeze, c.i_time_to_decay)
-        self._int_roll = HalfLifeIntegrator(c.i_half_life, c.dt, c.i_time_to_freeze, c.i_time_to_decay)
-        self._mean_i_pitch = MeanFilter(c.i_filter_n)
-        self._mean_i_roll = MeanFilter(c.i_filter_n)
+        self._pitch = _PlaneChannel(self.config, "pitch")
+        self._roll = _PlaneChannel(self.config, "roll")
         self.actions = FeedbackActions()
+        self.set_expected(expected if expected is not None else ExpectedAngles())
         self.set_gains(gains if gains is not None else GainMatrix())
         self.reset()
 
@@ -470,20 +604,16 @@ class FusedFeedback:
     def set_expected(self, expected: ExpectedAngles) -> None:
         """Replace the expected-angle sinusoids."""
         self.expected = expected
+        ex = expected
+        self._exp = (
+            float(ex.pitch_offset), float(ex.pitch_mag), float(ex.pitch_phase),
+            float(ex.roll_offset), float(ex.roll_mag), float(ex.roll_phase),
+        )  # fmt: skip
 
     def reset(self) -> None:
         """Clear all filter state (start of a trial)."""
-        for f in (
-            self._mean_p_pitch,
-            self._mean_p_roll,
-            self._slope_pitch,
-            self._slope_roll,
-            self._int_pitch,
-            self._int_roll,
-            self._mean_i_pitch,
-            self._mean_i_roll,
-        ):
-            f.reset()
+        self._pitch.reset()
+        self._roll.reset()
         self.exp_pitch = self.exp_roll = 0.0
         self.dev_pitch = self.dev_roll = 0.0
         self.p_pitch = self.p_roll = self.i_pitch = self.i_roll = self.d_pitch = self.d_roll = 0.0
@@ -498,27 +628,17 @@ class FusedFeedback:
 
     def update(self, fused_pitch: float, fused_roll: float, phase: float) -> FeedbackActions:
         """Advance one tick; returns the (reused) action object."""
-        c = self.config
-        ex = self.expected
-        sin = math.sin
-        exp_p = ex.pitch_offset + ex.pitch_mag * sin(phase - ex.pitch_phase)
-        exp_r = ex.roll_offset + ex.roll_mag * sin(phase - ex.roll_phase)
+        po, pm, pph, ro, rm, rph = self._exp
+        exp_p = po + pm * math.sin(phase - pph)
+        exp_r = ro + rm * math.sin(phase - rph)
         dp = fused_pitch - exp_p
         dr = fused_roll - exp_r
         self.exp_pitch = exp_p
         self.exp_roll = exp_r
         self.dev_pitch = dp
         self.dev_roll = dr
-
-        # P: gainAll * SD(Mean_N(dev), r)
-        pp = c.p_gain_all_pitch * _sd(self._mean_p_pitch.update(dp), c.p_deadband_pitch)
-        pr = c.p_gain_all_roll * _sd(self._mean_p_roll.update(dr), c.p_deadband_roll)
-        # D: dGainAll * SD(WLBF slope, r_D)
-        dpt = c.d_gain_all_pitch * _sd(self._slope_pitch.update(dp), c.d_deadband_pitch)
-        drl = c.d_gain_all_roll * _sd(self._slope_roll.update(dr), c.d_deadband_roll)
-        # I: 1e-3 * iGainAll * Mean_N(Iacc)
-        ip = 1e-3 * c.i_gain_all_pitch * self._mean_i_pitch.update(self._int_pitch.update(dp, self._i_used_pitch))
-        ir = 1e-3 * c.i_gain_all_roll * self._mean_i_roll.update(self._int_roll.update(dr, self._i_used_roll))
+        pp, ip, dpt = self._pitch.update(dp, self._i_used_pitch)
+        pr, ir, drl = self._roll.update(dr, self._i_used_roll)
         self.p_pitch = pp
         self.p_roll = pr
         self.i_pitch = ip
@@ -526,28 +646,21 @@ class FusedFeedback:
         self.d_pitch = dpt
         self.d_roll = drl
 
-        k = self._coef
+        (b0, k1, k2, k3, b4, k5, k6, k7, b8, k9, k10, k11, b12, k13, k14, k15, b16, k17, k18, k19,
+         b20, k21, k22, k23, b24, k25, k26, k27, b28, k29, k30, k31, b32, k33, k34, k35, b36, k37, k38, k39,
+         ) = self._coef  # fmt: skip
         a = self.actions
-        a.arm_angle_x = k[0] + k[1] * pr + k[2] * ir + k[3] * drl
-        a.arm_angle_y = k[4] + k[5] * pp + k[6] * ip + k[7] * dpt
-        a.hip_angle_x = k[8] + k[9] * pr + k[10] * ir + k[11] * drl
-        a.hip_angle_y = k[12] + k[13] * pp + k[14] * ip + k[15] * dpt
-        a.foot_angle_cts_x = k[16] + k[17] * pr + k[18] * ir + k[19] * drl
-        a.foot_angle_cts_y = k[20] + k[21] * pp + k[22] * ip + k[23] * dpt
-        a.foot_angle_x = k[24] + k[25] * pr + k[26] * ir + k[27] * drl
-        a.foot_angle_y = k[28] + k[29] * pp + k[30] * ip + k[31] * dpt
-        a.com_shift_x = k[32] + k[33] * pr + k[34] * ir + k[35] * drl
-        a.com_shift_y = k[36] + k[37] * pp + k[38] * ip + k[39] * dpt
+        a.arm_angle_x = b0 + k1 * pr + k2 * ir + k3 * drl
+        a.arm_angle_y = b4 + k5 * pp + k6 * ip + k7 * dpt
+        a.hip_angle_x = b8 + k9 * pr + k10 * ir + k11 * drl
+        a.hip_angle_y = b12 + k13 * pp + k14 * ip + k15 * dpt
+        a.foot_angle_cts_x = b16 + k17 * pr + k18 * ir + k19 * drl
+        a.foot_angle_cts_y = b20 + k21 * pp + k22 * ip + k23 * dpt
+        a.foot_angle_x = b24 + k25 * pr + k26 * ir + k27 * drl
+        a.foot_angle_y = b28 + k29 * pp + k30 * ip + k31 * dpt
+        a.com_shift_x = b32 + k33 * pr + k34 * ir + k35 * drl
+        a.com_shift_y = b36 + k37 * pp + k38 * ip + k39 * dpt
         return a
-
-
-def _sd(x: float, r: float) -> float:
-    # smooth deadband, inlined copy of filters.smooth_deadband for the tick path
-    if r <= 0.0:
-        return x
-    if x >= 0.0:
-        return x * x / (4.0 * r) if x < 2.0 * r else x - r
-    return -x * x / (4.0 * r) if x > -2.0 * r else x + r
 
 
 # --------------------------------------------------------------------------------------------------------------
