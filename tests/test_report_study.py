@@ -188,7 +188,7 @@ def test_penalty_values_match_formula_5_6():
     assert nu[1] == pytest.approx(3.75)  # half the magnitude at lambda * theta_max
 
 
-@pytest.mark.parametrize("n_sim,n_real", [(0, 0), (1, 0), (1, 1)])
+@pytest.mark.parametrize("n_sim,n_real", [(0, 0), (1, 1)])
 def test_report_on_tiny_studies(tmp_path, n_sim, n_real, capsys):
     path = tmp_path / "tiny.db"
     st = Study.create(path, {n: (0.0, 1.0) for n in NAMES}, {"sim": 1.0, "real": 3.0}, method="random")

@@ -46,9 +46,12 @@ def _empty(path: Path, title: str, message: str) -> Path:
 
 
 def penalty_values(norm: np.ndarray, s: float, gamma: float, lam: float, theta_max_norm: float) -> np.ndarray:
-    """nu as a function of ||theta||_2 (5.6): s / (1 + exp(-gamma (||theta||_2 - lambda ||theta_max||_2)))."""
-    z = -gamma * (np.asarray(norm, dtype=float) - lam * theta_max_norm)
-    return s / (1.0 + np.exp(np.clip(z, -700.0, 700.0)))
+    """nu as a function of ||theta||_2 (5.6): s / (1 + exp(-gamma (||theta||_2 - lambda ||theta_max||_2))),
+    evaluated by :func:`mfgait.cost.penalty` on 1-vectors of the given norms."""
+    from mfgait.cost import penalty
+
+    r = np.atleast_1d(np.asarray(norm, dtype=float)).reshape(-1, 1)
+    return np.asarray(penalty(r, s=s, gamma=gamma, lam=lam, theta_max=theta_max_norm), dtype=float)
 
 
 def penalty_params(data: StudyData | None) -> tuple[dict, str]:

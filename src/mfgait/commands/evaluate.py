@@ -1,0 +1,160 @@
+"""``mfgait evaluate [STUDY] [--params NAME=VALUE ...]``: learned gains against the default (Sec. 6.2.3)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+from mfgait.errors import ConfigError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "evaluate",
+        help="evaluate learned gains against the default gains (thesis Sec. 6.2.3)",
+        description="Run paired trials with the optimized and the default gains: costs with and without the "
+        "penalty (mean, std, falls), deviations over time, phase plots, mean absolute deviation and its integral, "
+        "long trials and the obstacle disturbance test. Writes evaluation.json and figures.",
+    )
+    p.add_argument("study", nargs="?", metavar="STUDY", help="study database: evaluate its recommendation")
+    p.add_argument("--params", nargs="+", metavar="NAME=VALUE", default=None,
+                   help="gains to evaluate (instead of, or over, the study's recommendation)")
+    p.add_argument("--default", nargs="+", metavar="NAME=VALUE", default=None, dest="defaults",
+                   help="default (baseline) values of the evaluated gains (else the config's or the gait's)")
+    p.add_argument("--config", metavar="CONFIG", default=None,
+                   help="experiment config (TOML) for plane, fixed gains, penalty and protocol when there is no study")
+    p.add_argument("--world", choices=("proxy", "sim"), default="proxy", help="world to evaluate in (default proxy)")
+    p.add_argument("--plane", choices=("sagittal", "lateral"), default=None, help="plane (default: the config's)")
+    p.add_argument("--trials", type=int, default=15, help="standard trials per gain set (default 15)")
+    p.add_argument("--traces", type=int, default=5, help="trials in the time/phase plots and long trials (default 5)")
+    p.add_argument("--long-duration", type=float, default=25.0, help="length of the long trials in s (default 25)")
+    p.add_argument("--obstacle-trials", type=int, default=1, help="obstacle trials per gain set (default 1, 0: none)")
+    p.add_argument("--seed", type=int, default=1000, help="first evaluation seed (default 1000)")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument("--out", metavar="DIR", default=None, help="output folder (default runs/<study>-evaluation)")
+    p.add_argument("--runner", metavar="MODULE:ATTR", default=None, help="trial-log runner factory (advanced)")
+    p.set_defaults(func=run)
+
+
+def parse_assignments(items: list[str] | None, option: str) -> dict[str, float]:
+    """``["FootAngleY.P=0.3", ...]`` -> dict, validating gain names and values."""
+    from mfgait.experiment.config import GAIN_NAMES
+
+    out: dict[str, float] = {}
+    for item in items or []:
+        name, eq, value = item.partition("=")
+        name = name.strip()
+        if not eq or not name:
+            raise ConfigError(f"{option} {item!r}: expected NAME=VALUE, e.g. FootAngleY.P=0.3")
+        if name not in GAIN_NAMES:
+            raise ConfigError(f"{option} {item!r}: unknown gain name {name!r} (e.g. FootAngleY.P, ArmAngleY.D)")
+        try:
+            v = float(value)
+        except ValueError:
+            raise ConfigError(f"{option} {item!r}: value {value!r} is not a number") from None
+        if not math.isfinite(v):
+            raise ConfigError(f"{option} {item!r}: value must be finite")
+        if name in out:
+            raise ConfigError(f"{option}: gain {name!r} given twice")
+        out[name] = v
+    return out
+
+
+def build_setup(args: argparse.Namespace):
+    from mfgait.report.eval_report import config_facts, penalty_setup, resolve_defaults
+    from mfgait.report.eval_run import EvalSetup
+
+    for name, lo in (("--trials", 1), ("--traces", 0), ("--obstacle-trials", 0), ("--workers", 1), ("--seed", 0)):
+        v = getattr(args, name[2:].replace("-", "_"))
+        if v < lo:
+            raise ConfigError(f"{name} must be >= {lo}, got {v}")
+    params = parse_assignments(args.params, "--params")
+    given_defaults = parse_assignments(args.defaults, "--default")
+    if args.study is None and not params:
+        raise ConfigError("give a STUDY (to evaluate its recommendation) or --params NAME=VALUE ...")
+    cfg_dict = None
+    source = ""
+    if args.config is not None:
+        from mfgait.experiment.config import load_config
+
+        cfg_dict = load_config(args.config).to_dict()
+        source = f"config {args.config}"
+    if args.study is not None:
+        from mfgait.report.build import study_recommendation
+        from mfgait.report.data import load_study_data
+
+        data = load_study_data(args.study)
+        if cfg_dict is None:
+            cfg_dict = (data.extra.get("options") or {}).get("config")
+        if params:
+            unknown = [n for n in params if n not in data.param_names]
+            names = data.param_names + unknown
+            missing = [n for n in data.param_names if n not in params]
+            if missing:
+                raise ConfigError(f"--params: the study learns {', '.join(data.param_names)}; missing {missing[0]}")
+            source = f"--params with the setup of study {args.study}"
+        else:
+            rec = study_recommendation(data)
+            if rec is None or rec.get("x") is None:
+                raise ConfigError(f"{args.study}: the study has no recommendation yet (no complete trials?)")
+            params = {n: float(v) for n, v in zip(data.param_names, rec["x"], strict=True)}
+            names = data.param_names
+            source = f"recommendation of study {args.study}"
+    else:
+        names = list(params)
+        source = source or "--params"
+    facts = config_facts(cfg_dict, args.world)
+    plane = args.plane or facts["plane"]
+    defaults = resolve_defaults(names, facts["defaults"], given_defaults)
+    penalty, origin = penalty_setup(facts["penalty"], names)
+    if len(penalty["theta_max"]) != len(names):
+        penalty["theta_max"] = [float(max(abs(params[n]), 1e-9)) for n in names]
+        origin += " (theta_max: the evaluated values, the config's did not match)"
+    long_duration = float(args.long_duration)
+    if not long_duration > facts["walk_in_place"]:
+        raise ConfigError(f"--long-duration {long_duration:g} must exceed the walk-in-place time "
+                          f"{facts['walk_in_place']:g} s")
+    return EvalSetup(
+        param_names=names,
+        optimized={n: params[n] for n in names},
+        default=defaults,
+        fixed_gains=facts["fixed_gains"],
+        plane=plane,
+        world=args.world,
+        overrides=facts["overrides"],
+        penalty=penalty,
+        penalty_origin=origin,
+        walk_in_place=facts["walk_in_place"],
+        walk_forward=facts["walk_forward"],
+        long_duration=long_duration,
+        trials=args.trials,
+        traces=min(args.traces, args.trials),
+        obstacle_trials=args.obstacle_trials,
+        seed=args.seed,
+        runner=args.runner,
+        source=source,
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from mfgait.report.eval_report import format_table, run_evaluation
+    from mfgait.report.eval_run import load_log_runner
+
+    setup = build_setup(args)
+    load_log_runner(setup.runner)  # fail early on a bad --runner
+    if args.out is not None:
+        out = Path(args.out)
+    elif args.study is not None:
+        out = Path("runs") / f"{Path(args.study).stem}-evaluation"
+    else:
+        out = Path("runs") / "evaluation"
+    print(f"evaluating ({setup.source}) in the {setup.world} world, {setup.plane} plane:", file=sys.stderr)
+    for g in ("optimized", "default"):
+        vals = setup.optimized if g == "optimized" else setup.default
+        print(f"  {g}: " + ", ".join(f"{n}={vals[n]:.4g}" for n in setup.param_names), file=sys.stderr)
+    res = run_evaluation(setup, out, workers=args.workers)
+    print(format_table(res))
+    print(f"wrote {out / 'evaluation.json'} and {len(res['figures'])} figures in {out}")
+    return 0
