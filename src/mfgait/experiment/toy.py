@@ -18,8 +18,8 @@ import numpy as np
 from mfgait.robot.outcome import TrialFunction, TrialOutcome
 
 _DEFAULTS = {
-    "sim": {"optimum": [1.0, 0.5], "scale": 4.0, "offset": 20.0, "noise": 0.2, "fall_norm": 6.0, "delay": 0.0},
-    "proxy": {"optimum": [1.4, 0.3], "scale": 3.0, "offset": 12.0, "noise": 0.5, "fall_norm": 5.0, "delay": 0.0},
+    "sim": {"optimum": [1.0, 0.5], "scale": 4.0, "offset": 20.0, "noise": 0.2, "fall_norm": 5.0, "delay": 0.0},
+    "proxy": {"optimum": [1.4, 0.3], "scale": 3.0, "offset": 12.0, "noise": 0.5, "fall_norm": 4.5, "delay": 0.0},
 }
 
 

@@ -72,7 +72,12 @@ class OperatorConsole:
         if line == "":
             self._say("")
             raise AbortRequested("end of input at the operator prompt (treated as abort)")
+        if not _isatty(self.inp):  # piped input is not echoed: end the prompt's line
+            self._say(line.rstrip("\n"))
         return line.strip()
+
+    def close(self) -> None:
+        pass
 
     # ------------------------------------------------------------------ flow
     def run(self, request: RealRequest) -> RealResult:
@@ -183,6 +188,13 @@ class OperatorConsole:
                 self._say("  not stored; give the result again.")
                 return False
             self._say(f"  please answer y or n, got {answer!r}.")
+
+
+def _isatty(stream: TextIO) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):
+        return False
 
 
 def _parse_number(text: str) -> float | None:
