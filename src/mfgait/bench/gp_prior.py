@@ -28,9 +28,15 @@ def rq(A: np.ndarray, B: np.ndarray, lengthscale: float, std: float, alpha: floa
 
 def _sample(nodes: np.ndarray, std: float, rng: np.random.Generator) -> np.ndarray:
     K = rq(nodes, nodes, LENGTHSCALE, std, ALPHA)
-    # a symmetric square root robust to the near-singular grid covariance
-    w, V = np.linalg.eigh(K)
-    return V @ (np.sqrt(np.clip(w, 0.0, None)) * rng.standard_normal(len(nodes)))
+    z = rng.standard_normal(len(nodes))
+    # the grid covariance is near-singular: Cholesky with the smallest jitter that works
+    for jitter in (1e-10, 1e-9, 1e-8, 1e-7, 1e-6):
+        try:
+            L = np.linalg.cholesky(K + jitter * std**2 * np.eye(len(nodes)))
+        except np.linalg.LinAlgError:
+            continue
+        return L @ z
+    raise RuntimeError("GP prior grid covariance is not positive definite even with jitter 1e-6")
 
 
 class GPPriorSample:
@@ -41,7 +47,7 @@ class GPPriorSample:
             raise ValueError(f"GP prior samples are built in 1 or 2 dimensions, got {dim}")
         self.dim = dim
         self.seed = seed
-        n = grid or (201 if dim == 1 else 41)
+        n = grid or (201 if dim == 1 else 33)
         self.axis = np.linspace(0.0, 1.0, n)
         rng = np.random.default_rng([seed, dim, 2017])
         if dim == 1:
