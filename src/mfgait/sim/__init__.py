@@ -1,5 +1,11 @@
 """MuJoCo simulation of the igus Humanoid Open Platform: model, worlds (sim and reality proxy), trial runner."""
 
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering backend; must be set before mujoco is imported
+
+# ruff: noqa: E402
+
 from mfgait.sim.runner import (
     CONTROL_DT,
     DEFAULT_EXPECTED,

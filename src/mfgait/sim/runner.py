@@ -41,7 +41,8 @@ DEFAULT_GAINS: dict[str, float] = {
 }
 
 #: Expected fused angles fitted to undisturbed open-loop walking in the sim world (benchmarks/fit_expected.py).
-DEFAULT_EXPECTED = ExpectedAngles()
+DEFAULT_EXPECTED = ExpectedAngles(pitch_offset=0.0264, pitch_mag=0.0012, pitch_phase=-1.0219,
+                                  roll_offset=-0.0046, roll_mag=0.1268, roll_phase=-0.8707)
 
 
 @dataclass(frozen=True)
@@ -145,6 +146,7 @@ class SimRunner:
         trial.validate()
         gm = gains_matrix(gains)
         wall0 = time.perf_counter()
+        cpu0 = time.process_time()
         m, d, idx, w = self.model, self.data, self.idx, self.world
         rng = np.random.default_rng([int(seed), w.world_seed])
         nj = len(JOINT_NAMES)
@@ -263,6 +265,7 @@ class SimRunner:
         d.xfrc_applied[idx.trunk, :] = 0.0
         n_done = k + 1
         wall = time.perf_counter() - wall0
+        cpu = time.process_time() - cpu0
         sl = slice(0, n_done)
         log = TrialLog(
             t=L_t[sl], phase=L_phase[sl], fused_pitch=L_fp[sl], fused_roll=L_fr[sl], exp_pitch=L_ep[sl],
@@ -273,10 +276,11 @@ class SimRunner:
                   "trial": asdict(trial), "joint_names": list(JOINT_NAMES)},
         )
         sim_time = trial.settle + n_done * CONTROL_DT
-        return TrialResult(log, summarize(log, trial, wall, sim_time))
+        return TrialResult(log, summarize(log, trial, wall, sim_time, cpu))
 
 
-def summarize(log: TrialLog, trial: TrialConfig, wall: float, sim_time: float) -> dict[str, Any]:
+def summarize(log: TrialLog, trial: TrialConfig, wall: float, sim_time: float,
+              cpu: float | None = None) -> dict[str, Any]:
     """The trial's summary: fall, distance and drift of the forward phase, speed, integrated |e_P| per plane."""
     pos = log.trunk_pos
     t = log.t
@@ -300,6 +304,7 @@ def summarize(log: TrialLog, trial: TrialConfig, wall: float, sim_time: float) -
         "cost_sagittal": cost_sag,
         "cost_lateral": cost_lat,
         "realtime_factor": sim_time / wall if wall > 0 else float("inf"),
+        "realtime_factor_cpu": sim_time / cpu if cpu else None,  # per CPU second (robust to a busy machine)
         "wall_time": wall,
         "sim_time": sim_time,
         "world": log.meta.get("world"),
