@@ -205,3 +205,31 @@ def test_evaluate_bad_input_exit_2(argv, needle, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert needle in err and "Traceback" not in err
+
+
+def test_mujoco_runner_detects_obstacle_contact():
+    from mfgait.report.eval_run import OBSTACLES, mujoco_log_runner
+    from mfgait.sim import DEFAULT_GAINS
+
+    fn = mujoco_log_runner("sim", {})
+    log = fn(DEFAULT_GAINS, 3, {"walk_in_place": 0.5, "walk_forward": 4.0}, {"obstacles": True})
+    contact = log.meta["obstacle_contact_time"]
+    assert contact is not None and 0.5 < contact < 4.5  # after the forward start, within the trial
+    # the trunk has not passed the strip much before the feet touch it
+    k = int(np.searchsorted(log.t, contact))
+    assert log.trunk_pos[k, 0] < OBSTACLES[0]["x"] + 0.05
+    plain = fn(DEFAULT_GAINS, 3, {"walk_in_place": 0.5, "walk_forward": 1.0}, None)
+    assert plain.meta.get("obstacle_contact_time") is None
+
+
+@pytest.mark.slow
+def test_evaluate_cli_mujoco_end_to_end(tmp_path, capsys):
+    out = tmp_path / "ev"
+    argv = ["evaluate", "--params", "FootAngleY.P=0.5", "FootAngleY.D=0.2", "--trials", "2", "--traces", "1",
+            "--long-duration", "8", "--workers", "2", "--out", str(out), "--world", "sim"]
+    assert main(argv) == 0
+    res = json.loads((out / "evaluation.json").read_text())
+    assert res["standard"]["default"]["n"] == 2
+    assert res["setup"]["default"] == {"FootAngleY.P": 0.3, "FootAngleY.D": 0.1}  # mfgait.sim.DEFAULT_GAINS
+    assert len(res["figures"]) == 6
+    assert all(t["integral"] > 0 for t in res["trials"])

@@ -55,7 +55,7 @@ def fig_costs(path: Path, stats: dict[str, GroupStats], ylabel: str) -> Path:
                 label="without penalty")
     for bars in (b1, b2):
         for rect in bars:
-            ax.annotate(f"{rect.get_height():.2f}", (rect.get_x() + rect.get_width() / 2, rect.get_height()),
+            ax.annotate(f"{rect.get_height():.3g}", (rect.get_x() + rect.get_width() / 2, rect.get_height()),
                         ha="center", va="bottom", fontsize=8, xytext=(0, 2), textcoords="offset points")
     ax.set_xticks(x, [f"{GROUP_LABEL[g]}\n{stats[g].n} trials, {stats[g].falls} falls" for g in groups])
     ax.set_ylabel(ylabel)
@@ -129,7 +129,8 @@ def fig_mean_abs(path: Path, traces: dict[str, list[EvalTrace]], angle: str) -> 
 def fig_obstacle(path: Path, traces: dict[str, EvalTrace], angle: str) -> Path:
     """Fig. 6.12: the obstacle test, deviation over time with the contact marker (left), phase plot (right)."""
     groups = [g for g in ("optimized", "default") if g in traces]
-    fig, axes = plt.subplots(len(groups), 2, figsize=(11, 3.8 * len(groups)), squeeze=False)
+    fig, axes = plt.subplots(len(groups), 2, figsize=(11, 4.2 * len(groups)), squeeze=False)
+    fig.subplots_adjust(hspace=0.4)
     for row, g in enumerate(groups):
         tr = traces[g]
         ax, axp = axes[row]

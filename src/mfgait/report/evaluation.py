@@ -52,7 +52,7 @@ class EvalTrace:
         return d
 
 
-def smoothed_derivative(t: np.ndarray, x: np.ndarray, window: int = 5) -> np.ndarray:
+def smoothed_derivative(t: np.ndarray, x: np.ndarray, window: int = 9) -> np.ndarray:
     """dx/dt by central differences (``np.gradient``) of x smoothed by a centred moving mean of ``window``
     samples (window 1: no smoothing). The smoothing keeps sensor noise from hiding the phase-plot arches."""
     t = np.asarray(t, dtype=float)
@@ -84,7 +84,7 @@ def trace_from_log(
     plane: str,
     penalty: float,
     integral: float | None = None,
-    window: int = 5,
+    window: int = 9,
 ) -> EvalTrace:
     """Reduce a TrialLog to an :class:`EvalTrace` for ``plane`` ("sagittal": pitch, "lateral": roll)."""
     if plane not in PLANE_ANGLE:
