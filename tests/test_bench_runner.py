@@ -1,0 +1,104 @@
+"""Benchmark runner and `mfgait bench`: budgets, shared initial design, regret traces, summary statistics."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from mfgait.bench import BUILTIN
+from mfgait.bench.runner import initial_design, run_benchmark, summarize, value_at_budget
+from mfgait.bench.speed import time_ask
+from mfgait.cli import main
+from mfgait.study import Study
+
+
+@pytest.fixture(scope="module")
+def result(tmp_path_factory):
+    work = tmp_path_factory.mktemp("bench")
+    return run_benchmark(BUILTIN["forrester"](), ["random"], [0, 1, 2], 30.0, work, init_real=2, init_sim=2,
+                         progress=None, problem_name="forrester"), work
+
+
+def test_budget_and_trace_consistency(result):
+    res, work = result
+    p = BUILTIN["forrester"]()
+    assert len(res["runs"]) == 3
+    for run in res["runs"]:
+        trace = run["trace"]
+        costs = [e["cost"] for e in trace]
+        assert costs == sorted(costs) and costs[-1] >= 30.0 and costs[-1] < 30.0 + 3.0
+        assert costs == pytest.approx(np.cumsum([p.costs[e["source"]] for e in trace]))
+        assert trace[-1]["n_real"] == sum(e["source"] == "real" for e in trace)
+        # random search: the recommendation is the best observed real point, so both regrets agree
+        for e in trace:
+            assert e["regret"] == pytest.approx(p(np.array(e["rec_x"]), "real") - p.optimum)
+            assert e["regret"] == pytest.approx(e["best_observed_regret"])
+            assert e["regret"] >= 0
+        # the stored study has the same history
+        s = Study.load(run["db"])
+        assert [t.value for t in s.trials] == [e["y"] for e in trace]
+        assert "max_cost" in s.stop_reason
+        s.close()
+
+
+def test_initial_design_is_shared_by_methods(tmp_path):
+    p = BUILTIN["branin"]()
+    a = initial_design(p, 3, 2, 0)
+    b = initial_design(p, 3, 2, 2)
+    assert [s for _, s in b] == ["real", "real", "sim", "sim"]
+    np.testing.assert_array_equal(np.array([x for x, _ in a]), np.array([x for x, _ in b[:2]]))
+    assert not np.array_equal(initial_design(p, 4, 2, 0)[0][0], a[0][0])
+    res = run_benchmark(p, ["random"], [3], 12.0, tmp_path, progress=None)
+    first = res["runs"][0]["trace"][:2]
+    np.testing.assert_allclose([e["x"] for e in first], [x for x, _ in a])
+
+
+def test_value_at_budget_and_summary_quartiles():
+    trace = [{"cost": 3, "regret": 5.0, "n_real": 1}, {"cost": 6, "regret": 2.0, "n_real": 2},
+             {"cost": 9, "regret": 1.0, "n_real": 3}]
+    assert value_at_budget(trace, 2.9) is None
+    assert value_at_budget(trace, 3) == 5.0
+    assert value_at_budget(trace, 8.5) == 2.0
+    assert value_at_budget(trace, 100) == 1.0
+    runs = [{"method": "m", "trace": [{"cost": 1, "regret": r, "n_real": 1}]} for r in (4.0, 1.0, 3.0, 2.0, 10.0)]
+    s = summarize(runs, ["m"], [1.0])["m"]["1"]
+    assert s["n"] == 5 and s["median"] == 3.0
+    assert (s["q25"], s["q75"]) == (2.0, 4.0)  # numpy's linear percentiles of 1, 2, 3, 4, 10
+
+
+def test_cli_writes_json_and_prints_table(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    code = main(["bench", "--problem", "gp-prior-1d", "--methods", "random", "--seeds", "2", "--budget", "15",
+                 "--json", str(out), "--quiet"])
+    assert code == 0
+    text = capsys.readouterr().out
+    assert "random" in text and "cost 15" in text and "cost 3.75" in text
+    data = json.loads(out.read_text())
+    assert data["problem"] == "gp-prior-1d" and len(data["runs"]) == 2
+    assert set(data["summary"]["random"]) == {"3.75", "7.5", "11.25", "15"}
+
+
+def test_cli_user_problem_and_bad_input(tmp_path):
+    env_path = str(tmp_path)
+    (tmp_path / "myprob.py").write_text(
+        "class P:\n    bounds = [(0.0, 1.0)]\n    costs = {'real': 2.0}\n    optimum = 0.0\n"
+        "    def __call__(self, x, source):\n        return float((x[0] - 0.5) ** 2)\nPROBLEM = P()\n"
+    )
+    run = subprocess.run([sys.executable, "-m", "mfgait.cli", "bench", "--problem", "myprob:PROBLEM",
+                          "--methods", "random", "--seeds", "1", "--budget", "10"],
+                         capture_output=True, text=True, cwd=env_path)
+    assert run.returncode == 0, run.stderr
+    assert "random" in run.stdout
+    bad = subprocess.run([sys.executable, "-m", "mfgait.cli", "bench", "--problem", "nonesuch"],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "unknown problem 'nonesuch'" in bad.stderr and "Traceback" not in bad.stderr
+    bad = subprocess.run([sys.executable, "-m", "mfgait.cli", "bench", "--methods", "mfes,cmaes"],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "cmaes" in bad.stderr
+
+
+def test_speed_timer_runs_on_random_search():
+    row = time_ask(2, 20, method="random", repeats=2)
+    assert row["n"] == 20 and len(row["ask_seconds"]) == 2 and row["median_ask_seconds"] > 0
