@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# The sample-efficiency comparison of benchmarks/RESULTS.md: every built-in problem, one at a time.
+# Usage: benchmarks/run_sample_efficiency.sh [SEEDS] [BUDGET]   (defaults 10 and 60)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+SEEDS="${1:-10}"
+BUDGET="${2:-60}"
+mkdir -p benchmarks/out
+for p in forrester currin park branin hartmann3 gp-prior-1d gp-prior-2d; do
+  mfgait bench --problem "$p" --methods mfes,es,ei,random --seeds "$SEEDS" --budget "$BUDGET" \
+    --json "benchmarks/out/sample-efficiency-$p.json" > "benchmarks/out/sample-efficiency-$p.txt" \
+    2> "benchmarks/out/sample-efficiency-$p.log"
+done
