@@ -10,18 +10,24 @@ hand-tuned gains. This module does the same and a little more:
   prior mean mu_sim + mu_eps is the default's real cost; ``noise_real`` (sigma_eps) = the standard
   deviation of the paired differences real_k - sim_k (the thesis's "standard deviation of the
   difference between a simulation and a real experiment");
-- ``spread_evals`` simulation evaluations at seeded random points in the box: their standard
-  deviation estimates the signal std s_sim of the simulated cost, so s_tot = s_sim / kappa (5.13).
+- ``spread_evals`` simulation evaluations at seeded random points in the box, valued as the study
+  will value them (a fall counts as J_max = mu_sim + psi_J, 5.11/5.12): their standard deviation
+  (with the default's values) estimates the signal std s_sim of the simulated cost, so
+  s_tot = s_sim / kappa (5.13).
   With ``spread_evals = 0``, s_tot is left as configured.
 
-Values are not clipped (J_max depends on the prior mean being estimated); falls are counted and
-reported. The result goes to ``<config>.calibration.toml`` next to the config (a ``[model]`` table
-that ``mfgait learn`` merges over the config's ``[model]``, and a ``[measured]`` table with the raw
-numbers). Standard deviations use ddof = 1 and are floored at 1e-3 (a GP needs some noise).
+The default-gain values are not clipped (J_max depends on the prior mean being estimated); falls
+there are counted and reported, and a real fall at the default gains is not used.
+
+The result goes to ``<config>.calibration.toml`` next to the config (a ``[model]`` table that
+``mfgait learn`` merges over the config's ``[model]``, and a ``[measured]`` table with the raw
+numbers). Standard deviations use ddof = 1 and are floored at 1% of the mean cost (a GP needs some
+noise).
 """
 
 from __future__ import annotations
 
+import copy
 import math
 import sys
 import time
@@ -38,7 +44,7 @@ from mfgait.experiment.config import ExperimentConfig, calibration_path_for
 from mfgait.experiment.sim_eval import CALIBRATE_STREAM, SimBatch, trial_seed
 from mfgait.robot.base import RealBackend, RealRequest
 
-STD_FLOOR = 1e-3
+STD_FLOOR_REL = 0.01  # noise and signal std are at least 1% of the cost scale
 
 
 @dataclass
@@ -90,16 +96,20 @@ def estimate(cfg: ExperimentConfig, cal: Calibration) -> dict[str, float]:
     real = np.asarray(cal.real, dtype=float)
     mu_sim = float(np.mean(sim))
     mu_eps = float(np.mean(real) - mu_sim)
-    noise_sim = max(float(np.std(sim, ddof=1)), STD_FLOOR)
+    noise_sim = _floored_std(sim, mu_sim)
     n = min(sim.size, real.size)
-    diff = real[:n] - sim[:n]
-    noise_real = max(float(np.std(diff, ddof=1)), STD_FLOOR) if n >= 2 else max(float(np.std(real, ddof=1)), STD_FLOOR)
+    noise_real = _floored_std(real[:n] - sim[:n] if n >= 2 else real, float(np.mean(real)))
     out = {"mu_sim": mu_sim, "mu_eps": mu_eps, "noise_sim": noise_sim, "noise_real": noise_real}
     if len(cal.spread) >= 2:
-        s_sim = max(float(np.std(np.concatenate([cal.spread, sim]), ddof=1)), STD_FLOOR)
+        s_sim = _floored_std(np.concatenate([cal.spread, sim]), mu_sim)
         kappa = cfg.model.kappa if cfg.model.kappa > 0 else 1.0
         out["s_tot"] = s_sim / kappa
     return out
+
+
+def _floored_std(values: np.ndarray, scale: float) -> float:
+    """Sample std (ddof 1), at least STD_FLOOR_REL * |scale| (a GP needs some noise)."""
+    return max(float(np.std(np.asarray(values, dtype=float), ddof=1)), STD_FLOOR_REL * abs(scale), 1e-12)
 
 
 def run_calibration(
@@ -169,7 +179,7 @@ def run_calibration(
         params = {n: float(v) for n, v in zip(cfg.names, x, strict=True)}
         seeds = [trial_seed(cfg.seed, CALIBRATE_STREAM, 2000 + k, r) for r in range(cfg.sim.trials)]
         outs = sim.run(cfg.gains(params), seeds)
-        v, falls = _sim_eval_value(cfg, params, outs)
+        v, falls = _spread_value(cfg, params, outs, float(np.mean(cal.sim)))
         cal.spread.append(v)
         cal.spread_points.append([float(a) for a in x])
         say(f"  spread {k + 1}/{c.spread_evals} at [{', '.join(f'{a:.3f}' for a in x)}]: {v:.4f}"
@@ -189,6 +199,15 @@ def _sim_eval_value(cfg: ExperimentConfig, params: dict[str, float], outs: list)
         raise ValueError("a simulated calibration trial gave a non-finite cost")
     avg = float(np.median(per)) if cfg.sim.average == "median" else float(np.mean(per))
     return avg + costing.penalty(cfg, params), int(sum(o.fell for o in outs))
+
+
+def _spread_value(cfg: ExperimentConfig, params: dict[str, float], outs: list, mu_sim: float) -> tuple[float, int]:
+    """The sim source's value as the study will see it (falls count as J_max = mu_sim + psi_J, 5.11/5.12),
+    with mu_sim the estimate from the default gains."""
+    cal_cfg = copy.deepcopy(cfg)
+    cal_cfg.model.mu_sim = mu_sim
+    value, attrs = costing.sim_value(cal_cfg, params, outs)
+    return value, int(attrs["falls"])
 
 
 def write_calibration(cfg: ExperimentConfig, cal: Calibration, path: Path | None = None) -> Path:
