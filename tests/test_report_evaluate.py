@@ -151,6 +151,8 @@ def test_evaluate_cli_with_fake_runner(tmp_path, capsys):
         with Image.open(path) as im:
             im.verify()
     assert set(res["figures"]) == {"costs", "deviations", "phase", "mean_abs", "long", "obstacle"}
+    page = (out / "index.html").read_text()
+    assert all(name in page for name in res["figures"].values())
     # the statistics equal a hand computation from the per-trial records in the same JSON
     for g in ("optimized", "default"):
         trials = [t for t in res["trials"] if t["group"] == g and t["test"] == "standard"]

@@ -173,7 +173,62 @@ def write_results(out: Path, setup: EvalSetup, traces: list[EvalTrace]) -> dict[
     res["figures"] = {k: p.name for k, p in figs.items()}
     res = _clean(res)
     (out / "evaluation.json").write_text(json.dumps(res, indent=2))
+    write_html(out / "index.html", res)
     return res
+
+
+FIGURE_TITLES = {
+    "costs": "Mean cost with and without the penalty (cf. Fig. 6.6 right)",
+    "deviations": "Deviation over time, default (top) and optimized (bottom) (cf. Fig. 6.7)",
+    "phase": "Phase plots of the deviation, optimized (left) and default (right) (cf. Fig. 6.8)",
+    "mean_abs": "Mean absolute deviation and its integral (cf. Fig. 6.9)",
+    "long": "Long trials (cf. Fig. 6.10)",
+    "obstacle": "Obstacle disturbance test: time plot with the contact marker and phase plot (cf. Fig. 6.12)",
+}
+
+
+def write_html(path: Path, res: dict[str, Any]) -> Path:
+    """A page with the cost table and the evaluation figures."""
+    import html
+
+    e = html.escape
+    s = res["setup"]
+    rows = "".join(
+        f"<tr><td>{e(g)}</td><td>{e(', '.join(f'{n} = {s[g][n]:.4g}' for n in s['param_names']))}</td>"
+        f"<td>{st['n']}</td><td>{st['falls']}</td><td>{_f(st['mean_cost'])} &plusmn; {_f(st['std_cost'])}</td>"
+        f"<td>{_f(st['mean_integral'])} &plusmn; {_f(st['std_integral'])}</td><td>{_f(st['penalty'])}</td></tr>"
+        for g, st in ((g, res["standard"][g]) for g in ("default", "optimized"))
+    )
+    imp = res["improvement_percent"]
+    figs = "".join(
+        f"<figure><h2>{e(FIGURE_TITLES.get(k, k))}</h2><img src='{e(v)}' alt='{e(k)}'></figure>"
+        for k, v in res["figures"].items()
+    )
+    page = f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>mfgait evaluation</title>
+<style>body {{ font-family: sans-serif; max-width: 1200px; margin: 1em auto; padding: 0 1em; }}
+table {{ border-collapse: collapse; }} th, td {{ border: 1px solid #ccc; padding: 3px 8px; }}
+img {{ max-width: 100%; }}</style></head><body>
+<h1>Evaluation of learned gains (thesis Sec. 6.2.3)</h1>
+<p>{e(s['source'])}; {e(s['world'])} world, {e(s['plane'])} plane; {s['trials']} trials per gain set on paired seeds
+from {s['seed']}; penalty: {e(s['penalty_origin'])}.</p>
+<table><tr><th>gains</th><th>values</th><th>trials</th><th>falls</th><th>cost (mean &plusmn; std)</th>
+<th>without penalty</th><th>penalty</th></tr>{rows}</table>
+<p>Improvement of the optimized over the default gains: {_p(imp['with_penalty'])} with the penalty,
+{_p(imp['without_penalty'])} without.</p>
+{figs}
+</body></html>
+"""
+    path.write_text(page, encoding="utf-8")
+    return path
+
+
+def _f(v: float | None) -> str:
+    return "-" if v is None else f"{v:.4g}"
+
+
+def _p(v: float | None) -> str:
+    return "-" if v is None else f"{v:.1f}%"
 
 
 def run_evaluation(setup: EvalSetup, out: Path, workers: int = 1, progress=None) -> dict[str, Any]:
