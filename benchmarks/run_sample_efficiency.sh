@@ -5,6 +5,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 SEEDS="${1:-10}"
 BUDGET="${2:-60}"
+# one BLAS thread: the machine is shared, and runs are compared side by side
+export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
 mkdir -p benchmarks/out
 for p in forrester currin park branin hartmann3 gp-prior-1d gp-prior-2d; do
   mfgait bench --problem "$p" --methods mfes,es,ei,random --seeds "$SEEDS" --budget "$BUDGET" \
