@@ -223,3 +223,80 @@ def test_report_bad_inputs_exit_2(tmp_path, capsys):
     assert "not an mfgait study" in capsys.readouterr().err
     assert main(["report", str(tmp_path), "--out", str(tmp_path / "o")]) == 2
     assert "directory" in capsys.readouterr().err
+
+
+def _scripted_mfes(monkeypatch):
+    """Replace the study's proposal and recommendation by scripted stand-ins so that a real study database
+    gets KLD values (raw dH decaying as 0.5 * 0.6^n) without running Entropy Search."""
+    import mfgait.study.study as study_mod
+    from mfgait.bo import Proposal
+
+    def fake_propose(method, bounds, costs, spec, X, delta, y, rng, options=None):
+        n = len(y)
+        dh = 0.5 * 0.6**n
+        src = "real" if n % 3 == 2 else "sim"
+        x = rng.uniform(bounds[:, 0], bounds[:, 1])
+        return Proposal(x=x, source=src, info={"acq": {"sim": dh, "real": dh / 3}, "dH": {"sim": dh, "real": dh},
+                                               "dH_selected": dh})
+
+    def fake_recommend(bounds, spec, X, delta, y, rng):
+        real = delta == 1
+        if not real.any():
+            return {"x": list(np.mean(bounds, axis=1)), "mean": 20.0, "std": 3.0, "best_observed_x": None,
+                    "best_observed_y": None}
+        i = int(np.flatnonzero(real)[np.argmin(y[real])])
+        return {"x": X[i].tolist(), "mean": float(y[i]), "std": 1.0, "best_observed_x": X[i].tolist(),
+                "best_observed_y": float(y[i])}
+
+    monkeypatch.setattr(study_mod, "propose", fake_propose)
+    monkeypatch.setattr(study_mod, "recommend", fake_recommend)
+
+
+def test_kld_stop_marker_equals_the_studys_stop(tmp_path, monkeypatch):
+    _scripted_mfes(monkeypatch)
+    path = tmp_path / "mfes.db"
+    st = Study.create(path, {n: (0.0, 1.0) for n in NAMES}, {"sim": 1.0, "real": 3.0}, method="mfes",
+                      model={"mean_sim": 20.0}, stop={"eps_kld": 0.01, "min_iter": 4, "v": 0.9, "max_iter": 40},
+                      seed=5)
+    while st.should_stop() is None:
+        t = st.ask()
+        st.tell(t, toy_cost(t.x, t.source))
+    n_done = len(st.complete_trials())
+    reason = st.stop_reason
+    st.close()
+    assert "KLD" in reason
+    data = load_study_data(path)
+    s = kld_series(data)
+    assert s.filtered_from_storage
+    assert s.stop_iteration == n_done  # the study stopped right after the trial where the marker is
+    assert s.stop_trial_number == n_done - 1
+    # the filtered values are the saturated filter (5.14, 5.15) of the raw ones
+    hand = [s.raw[0]]
+    for r in s.raw[1:]:
+        hand.append(0.1 * hand[-1] + 0.9 * r)
+    np.testing.assert_allclose(s.filtered, hand, rtol=1e-12)
+    rep = build_report(data, tmp_path / "rep", snapshots=2, resolution=8, progress=lambda m: None)
+    assert rep.summary["kld"]["stop_iteration"] == n_done
+    assert rep.summary["stop_reason"] == reason
+    _valid_png(tmp_path / "rep" / "kld.png")
+    # the posterior snapshot after k trials shows the recommendation the study stored from k trials
+    k = 3
+    stored = next(t.info["recommendation"]["x"] for t in data.trials if t.info.get("n_history") == k)
+    snap = posterior_snapshot(data, k, resolution=5)
+    np.testing.assert_allclose(snap.recommendation, stored)
+
+
+def test_report_on_a_4d_study_draws_query_pairs(tmp_path):
+    names = ["ArmAngleY.P", "ArmAngleY.D", "FootAngleY.P", "FootAngleY.D"]
+    path = tmp_path / "g4.db"
+    st = Study.create(path, {n: (0.0, 2.0) for n in names}, {"sim": 1.0, "real": 3.0}, method="random")
+    rng = np.random.default_rng(1)
+    for k in range(6):
+        x = rng.uniform(0, 2, 4)
+        st.add_trial(dict(zip(names, x, strict=True)), "real" if k % 3 == 0 else "sim", float(np.sum(x**2)))
+    st.close()
+    rep = build_report(load_study_data(path), tmp_path / "rep", progress=lambda m: None)
+    assert "queries" in rep.figures and "posterior_sequence" not in rep.figures
+    w, h = _valid_png(rep.figures["queries"])
+    assert w > 300 and h > 300
+    assert rep.summary["complete_per_source"] == {"sim": 4, "real": 2}

@@ -118,6 +118,8 @@ def build_report(
         rep.notes.append("No complete trial yet: no GP posterior surfaces.")
     else:
         rep.notes.append(f"The study has {data.dim} parameters: GP posterior surfaces are drawn for 2D studies only.")
+        if data.dim >= 3:
+            rep.figures["queries"] = F.fig_queries_pairs(out / "queries.png", data, rec.get("x") if rec else None)
 
     rep.summary = _jsonable(
         {

@@ -252,3 +252,36 @@ def fig_posterior_final(path: Path, data: StudyData, snap: PosteriorSnapshot) ->
     ax2.set_title("posterior mean (colour) and std (grey contours)", fontsize=9)
     ax2.legend(fontsize=7)
     return _save(fig, path)
+
+
+def fig_queries_pairs(path: Path, data: StudyData, recommendation: list[float] | None) -> Path:
+    """Queries of a study with 3 or more parameters, as pairwise projections (sim blue, real red, the
+    recommendation green): where the optimizer looked, with each source's share visible."""
+    X, delta, _ = data.arrays()
+    d = data.dim
+    if len(X) == 0:
+        return _empty(path, "Queries", "no complete evaluations yet")
+    fig, axes = plt.subplots(d - 1, d - 1, figsize=(2.8 * (d - 1), 2.8 * (d - 1)), squeeze=False)
+    for i in range(1, d):
+        for j in range(d - 1):
+            ax = axes[i - 1, j]
+            if j >= i:
+                ax.set_axis_off()
+                continue
+            sim, real = delta == 0, delta == 1
+            ax.scatter(X[sim, j], X[sim, i], color=SIM_COLOR, s=6, alpha=0.6, label="sim")
+            ax.scatter(X[real, j], X[real, i], color=REAL_COLOR, s=12, label="real")
+            if recommendation is not None:
+                ax.scatter([recommendation[j]], [recommendation[i]], color=MIN_COLOR, marker="*", s=90,
+                           edgecolor="k", label="recommendation")
+            ax.set_xlim(data.bounds[j])
+            ax.set_ylim(data.bounds[i])
+            ax.tick_params(labelsize=6)
+            if i == d - 1:
+                ax.set_xlabel(data.param_names[j], fontsize=8)
+            if j == 0:
+                ax.set_ylabel(data.param_names[i], fontsize=8)
+    axes[0, 0].legend(fontsize=6)
+    fig.suptitle(f"Queries in parameter space: {int((delta == 0).sum())} sim, {int((delta == 1).sum())} real",
+                 fontsize=10)
+    return _save(fig, path)

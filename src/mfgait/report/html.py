@@ -19,6 +19,11 @@ CAPTIONS = {
         "Top: the queries in parameter space over the current posterior mean. Middle: the posterior used by the "
         "optimizer (sim and real data). Bottom: the hypothetical posterior from the real experiments alone.",
     ),
+    "queries": (
+        "Queries in parameter space",
+        "Pairwise projections of the evaluated parameters: simulations blue, real experiments red, the "
+        "recommendation green.",
+    ),
     "kld": (
         "Expected KL divergence (cf. Fig. 5.3)",
         "Raw E[dH] of each iteration and the saturated filter (5.14), (5.15); the dashed line is the threshold "
@@ -28,7 +33,7 @@ CAPTIONS = {
     "costs": ("Cost per iteration", "Observed cost of each complete trial by source, with the best so far."),
     "penalty": ("Penalty function (cf. Fig. 5.2)", "The smooth penalty nu (5.6) against large parameter norms."),
 }
-ORDER = ["posterior_final", "posterior_sequence", "kld", "evaluations", "costs", "penalty"]
+ORDER = ["posterior_final", "posterior_sequence", "queries", "kld", "evaluations", "costs", "penalty"]
 
 
 def _fmt(v, digits: int = 4) -> str:

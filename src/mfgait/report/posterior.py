@@ -65,6 +65,19 @@ def _predict_grid(gp, spec, X, delta, y, grid: np.ndarray) -> tuple[np.ndarray, 
     return np.asarray(mean, dtype=float), np.sqrt(np.maximum(np.asarray(var, dtype=float), 0.0))
 
 
+def stored_recommendation(data: StudyData, iteration: int) -> np.ndarray | None:
+    """The recommendation the study stored from exactly ``iteration`` complete trials, if any.
+
+    The study stores with each proposed trial the recommendation from the history it was proposed from
+    (``info["n_history"]`` complete trials).
+    """
+    for t in data.trials:
+        rec = t.info.get("recommendation")
+        if t.info.get("n_history") == iteration and isinstance(rec, dict) and rec.get("x") is not None:
+            return np.asarray(rec["x"], dtype=float)
+    return None
+
+
 def posterior_snapshot(data: StudyData, iteration: int, resolution: int = 35) -> PosteriorSnapshot:
     """The posterior after the first ``iteration`` complete trials of a 2D study."""
     if data.dim != 2:
@@ -80,12 +93,7 @@ def posterior_snapshot(data: StudyData, iteration: int, resolution: int = 35) ->
     real = delta == 1
     gp_r = build_gp(data.spec, b)
     mean_r, std_r = _predict_grid(gp_r, data.spec, X[real], delta[real], y[real], grid)
-    rec = None
-    done = data.complete()[:iteration]
-    if done:
-        stored = done[-1].info.get("recommendation")
-        if isinstance(stored, dict) and stored.get("x") is not None:
-            rec = np.asarray(stored["x"], dtype=float)
+    rec = stored_recommendation(data, iteration)
     shape = (resolution, resolution)
     return PosteriorSnapshot(
         iteration=iteration,
