@@ -182,3 +182,18 @@ def test_bad_parameters():
         WLBFSlope(5, 0.0)
     with pytest.raises(ValueError):
         HalfLifeIntegrator(0.0, 0.01)
+
+
+@pytest.mark.parametrize("half_life", [0.02, 0.5, 50.0])
+def test_offline_integrator_long_runs_any_half_life(half_life):
+    # long integrate runs are evaluated blockwise; compare with the plain recurrence
+    x = np.random.default_rng(8).normal(size=20000) + 0.3
+    a = half_life_factor(0.01, half_life)
+    ref = np.empty_like(x)
+    acc = 0.7
+    for k, v in enumerate(x.tolist()):
+        acc = v + a * acc
+        ref[k] = acc
+    got = half_life_integrate(x, 0.01, half_life, initial=0.7)
+    assert np.all(np.isfinite(got))
+    assert got == pytest.approx(ref, rel=1e-9, abs=1e-9)

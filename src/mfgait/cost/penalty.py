@@ -6,7 +6,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.special import expit
 
 from mfgait.errors import ConfigError
 
@@ -31,9 +30,16 @@ def penalty(
     tm = float(np.linalg.norm(np.atleast_1d(np.asarray(theta_max, dtype=float))))
     if th.ndim <= 1:
         norm = float(np.linalg.norm(np.atleast_1d(th)))
-        return float(s * expit(gamma * (norm - lam * tm)))
+        return float(s * _logistic(gamma * (norm - lam * tm)))
     norm = np.linalg.norm(th, axis=-1)
-    return s * expit(gamma * (norm - lam * tm))
+    return s * _logistic(gamma * (norm - lam * tm))
+
+
+def _logistic(z):
+    """1 / (1 + exp(-z)) without overflow and with full relative precision on both tails."""
+    z = np.asarray(z, dtype=float)
+    ez = np.exp(-np.abs(z))  # in (0, 1]
+    return np.where(z >= 0, 1.0 / (1.0 + ez), ez / (1.0 + ez))
 
 
 @dataclass(frozen=True)

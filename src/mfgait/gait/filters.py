@@ -332,11 +332,10 @@ def half_life_integrate(
     """Offline :class:`HalfLifeIntegrator` over a 1-D array sampled every ``dt`` seconds.
 
     The recurrence is linear with piecewise-constant coefficients, so each run of one gating mode is solved
-    in closed form: a first-order IIR filter (``scipy.signal.lfilter``) while integrating, a constant while
-    holding, a geometric sequence while decaying.
+    in closed form: while integrating, ``y_k = a^k (y_0 + sum_j x_j a^-j)`` (evaluated in blocks short
+    enough that ``a^-j`` stays far from overflow), a constant while holding, a geometric sequence while
+    decaying.
     """
-    from scipy.signal import lfilter
-
     x = np.asarray(x, dtype=float)
     if x.ndim != 1:
         raise ValueError(f"half_life_integrate expects a 1-D array, got shape {x.shape}")
@@ -360,11 +359,23 @@ def half_life_integrate(
     for s, e in zip(starts.tolist(), stops.tolist(), strict=True):
         md = mode[s]
         if md == INTEGRATE:
-            seg, _ = lfilter([1.0], [1.0, -a], x[s:e], zi=[a * prev])
-            out[s:e] = seg
+            out[s:e] = _leaky_sum(x[s:e], a, prev)
         elif md == HOLD:
             out[s:e] = prev
         else:
             out[s:e] = prev * a ** np.arange(1, e - s + 1)
         prev = float(out[e - 1])
+    return out
+
+
+def _leaky_sum(x: np.ndarray, a: float, y_prev: float) -> np.ndarray:
+    """``y_k = x_k + a y_{k-1}`` with ``y_{-1} = y_prev``, vectorized in blocks (a in (0, 1))."""
+    out = np.empty(x.size)
+    block = max(1, int(200.0 / -math.log(a))) if a < 1.0 else x.size  # a^-block <= e^200
+    for s in range(0, x.size, block):
+        xb = x[s : s + block]
+        j = np.arange(1, xb.size + 1)
+        w = a ** (-j.astype(float))  # a^-j
+        out[s : s + xb.size] = (y_prev + np.cumsum(xb * w)) / w
+        y_prev = float(out[s + xb.size - 1])
     return out
