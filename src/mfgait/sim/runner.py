@@ -32,12 +32,14 @@ from mfgait.sim.world import Obstacle, WorldConfig, get_world
 
 CONTROL_DT = 0.01
 
-#: Hand-tuned reference gains of the simulated robot (the "expert" gains; see docs/SIM.md).
+#: Hand-tuned reference gains of the simulated robot (the "expert" gains; see docs/SIM.md): sagittal arm and
+#: support-foot feedback only, like the thesis's 4D experiment. Tuned by hand on pushed trials (10 N for 0.15 s
+#: from behind and from the front); FootAngleY.D >= 2 or FootAngleY.P >= 2 alone makes the robot oscillate and fall.
 DEFAULT_GAINS: dict[str, float] = {
     "ArmAngleY.P": 1.0,
     "ArmAngleY.D": 0.5,
-    "FootAngleY.P": 0.3,
-    "FootAngleY.D": 0.1,
+    "FootAngleY.P": 0.5,
+    "FootAngleY.D": 1.0,
 }
 
 #: Expected fused angles fitted to undisturbed open-loop walking in the sim world (benchmarks/fit_expected.py).
@@ -276,19 +278,25 @@ class SimRunner:
                   "trial": asdict(trial), "joint_names": list(JOINT_NAMES)},
         )
         sim_time = trial.settle + n_done * CONTROL_DT
-        return TrialResult(log, summarize(log, trial, wall, sim_time, cpu))
+        return TrialResult(log, summarize(log, trial, wall, sim_time, cpu, 2.0 / self.gait_config.gait_frequency))
 
 
 def summarize(log: TrialLog, trial: TrialConfig, wall: float, sim_time: float,
-              cpu: float | None = None) -> dict[str, Any]:
-    """The trial's summary: fall, distance and drift of the forward phase, speed, integrated |e_P| per plane."""
+              cpu: float | None = None, stride: float = 2.0 / 2.4) -> dict[str, Any]:
+    """The trial's summary: fall, distance and drift of the forward phase, speed, integrated |e_P| per plane.
+
+    Positions are averaged over one stride (``stride`` s, default 2/f) before the forward phase starts and at
+    the end of the trial, so the lateral rocking of the trunk does not enter distance and drift.
+    """
     pos = log.trunk_pos
     t = log.t
+    w = max(1, int(round(stride / CONTROL_DT)))
     k0 = int(np.searchsorted(t, trial.walk_in_place - 1e-9))
     if k0 < len(t):
-        start = pos[k0 - 1] if k0 > 0 else pos[0]
-        distance = float(pos[-1, 0] - start[0])
-        lateral = float(pos[-1, 1] - start[1])
+        start = pos[max(0, k0 - w):max(1, k0)].mean(axis=0)
+        end = pos[max(k0, len(t) - w):].mean(axis=0)
+        distance = float(end[0] - start[0])
+        lateral = float(end[1] - start[1])
         dur = float(t[-1] + CONTROL_DT - trial.walk_in_place)
         speed = distance / dur if dur > 0 else 0.0
     else:
