@@ -147,7 +147,7 @@ def test_repeated_backend_failures_stop_with_a_clear_error(tmp_path):
     enqueue(study, [(A, "real")] * 4)
     study.close()
     real = ScriptedBackend([TrialFailed(f"command exited with status {k}") for k in (1, 2, 3)])
-    with pytest.raises(BackendError, match="3 real trials in a row failed.*status 3"):
+    with pytest.raises(BackendError, match="3 trials in a row failed.*status 3"):
         learn(cfg, tmp_path / "s.db", "mfes", out=io.StringIO(), real=real)
     trials = Study.load(tmp_path / "s.db").trials
     assert [tr.state for tr in trials[:3]] == ["fail"] * 3
@@ -199,3 +199,32 @@ def test_parallel_batch_equals_serial(tmp_path):
         assert [o.seed for o in s2.run(gains, seeds)] == seeds
     assert a == b
     assert len(set(a)) == 4  # the seeds differ, so the noisy trials differ
+
+
+class NaNBatch:
+    """A simulation source whose trials return NaN costs."""
+
+    workers = 1
+
+    def run(self, gains, seeds):
+        from mfgait.robot.outcome import TrialOutcome
+
+        return [TrialOutcome(cost=float("nan"), seed=s) for s in seeds]
+
+    def close(self):
+        pass
+
+
+def test_nan_costs_fail_the_trial_and_store_no_value(tmp_path):
+    cfg = make_cfg(tmp_path, max_iter=2)
+    study, _ = open_study(cfg, tmp_path / "s.db", "mfes")
+    A = {"FootAngleY.P": 1.0, "FootAngleY.D": 1.0}
+    enqueue(study, [(A, "sim"), (A, "real"), (A, "real"), (A, "real")])
+    real = ScriptedBackend([RealResult("cost", float("nan")), RealResult("cost", 1.0), RealResult("cost", 2.0)])
+    out = io.StringIO()
+    Learner(cfg, study, NaNBatch(), real, out).run()
+    trials = Study.load(tmp_path / "s.db").trials
+    assert [t.state for t in trials] == ["fail", "fail", "complete", "complete"]
+    assert "non-finite" in trials[0].reason and "non-finite" in trials[1].reason
+    assert trials[0].value is None and trials[1].value is None
+    assert out.getvalue().count("FAILED") == 2

@@ -176,7 +176,7 @@ class Learner:
                 failures += 1
                 if failures >= MAX_CONSECUTIVE_FAILURES:
                     raise BackendError(
-                        f"{failures} real trials in a row failed (last: {study.trial(trial.number).reason}); "
+                        f"{failures} trials in a row failed (last: {study.trial(trial.number).reason}); "
                         "stopping. Fix the backend and rerun the same command to go on."
                     )
         summary = self.summary(aborted=aborted, seconds=time.perf_counter() - t0, evaluated=evaluated)
@@ -193,7 +193,13 @@ class Learner:
             gains = self.cfg.gains(trial.params)
             seeds = [trial_seed(self.cfg.seed, SIM_STREAM, trial.number, k) for k in range(self.cfg.sim.trials)]
             outcomes = self.sim.run(gains, seeds)
-            value, attrs = costing.sim_value(self.cfg, trial.params, outcomes)
+            try:
+                value, attrs = costing.sim_value(self.cfg, trial.params, outcomes)
+            except ValueError as exc:  # e.g. a NaN cost: nothing wrong is stored, the trial fails
+                done = self.study.fail(trial, f"simulation: {exc}",
+                                       user_attrs={"runs": [o.to_dict() for o in outcomes], "rerun": rerun})
+                self.progress(done, f"FAILED: {exc}", time.perf_counter() - t0)
+                return False
             attrs["rerun"] = rerun
             attrs["seconds"] = time.perf_counter() - t0
             done = self.study.tell(trial, value, user_attrs=attrs)
@@ -228,7 +234,12 @@ class Learner:
             done = self.study.fail(trial, "skipped by the operator", user_attrs={"skipped": True, **result.detail})
             self.progress(done, "skipped by the operator (trial marked failed)", time.perf_counter() - t0)
             return True
-        value, attrs = costing.real_value(self.cfg, trial.params, result.cost, result.fell)
+        try:
+            value, attrs = costing.real_value(self.cfg, trial.params, result.cost, result.fell)
+        except ValueError as exc:
+            done = self.study.fail(trial, f"{self.real.name}: {exc}", user_attrs={"rerun": rerun})
+            self.progress(done, f"FAILED: {exc}", time.perf_counter() - t0)
+            return False
         attrs.update({"backend": self.real.name, "log_path": result.log_path, "detail": result.detail,
                       "rerun": rerun, "seconds": time.perf_counter() - t0})
         done = self.study.tell(trial, value, user_attrs=attrs)
