@@ -13,11 +13,11 @@ __all__ = ["Penalty", "penalty"]
 
 
 def penalty(
-    theta,
+    theta: float | np.ndarray | list,
     s: float = 7.5,
     gamma: float = 6.0,
     lam: float = 0.75,
-    theta_max=4.0,
+    theta_max: float | np.ndarray | list | tuple = 4.0,
 ) -> float | np.ndarray:
     """nu(theta) = s / (1 + exp(-gamma (||theta||_2 - lam ||theta_max||_2)))   (5.6)
 
@@ -70,5 +70,5 @@ class Penalty:
         if tm.size == 0 or not np.all(np.isfinite(tm)) or np.any(tm <= 0):
             raise ConfigError(f"{pre}penalty.theta_max must be positive finite number(s), got {self.theta_max!r}")
 
-    def __call__(self, theta) -> float | np.ndarray:
+    def __call__(self, theta: float | np.ndarray | list) -> float | np.ndarray:
         return penalty(theta, s=self.s, gamma=self.gamma, lam=self.lam, theta_max=self.theta_max)

@@ -229,13 +229,13 @@ class ExpectedAngles:
     roll_mag: float = 0.0
     roll_phase: float = 0.0
 
-    def pitch(self, mu):
+    def pitch(self, mu: float | np.ndarray) -> float | np.ndarray:
         """Expected fused pitch at phase ``mu`` (float or array)."""
         if isinstance(mu, float | int):
             return self.pitch_offset + self.pitch_mag * math.sin(mu - self.pitch_phase)
         return self.pitch_offset + self.pitch_mag * np.sin(np.asarray(mu, dtype=float) - self.pitch_phase)
 
-    def roll(self, mu):
+    def roll(self, mu: float | np.ndarray) -> float | np.ndarray:
         """Expected fused roll at phase ``mu`` (float or array)."""
         if isinstance(mu, float | int):
             return self.roll_offset + self.roll_mag * math.sin(mu - self.roll_phase)
@@ -389,7 +389,7 @@ class GainMatrix:
         act = self.active()
         return bool(np.any(act & (self.K[:, 1, 1] != 0.0))), bool(np.any(act & (self.K[:, 0, 1] != 0.0)))
 
-    def actions(self, e, out: FeedbackActions | None = None) -> FeedbackActions:
+    def actions(self, e: np.ndarray | tuple[float, ...], out: FeedbackActions | None = None) -> FeedbackActions:
         """Activations for a feedback vector ``e`` (E_LABELS order); zero for disabled actions."""
         e = np.asarray(e, dtype=float).reshape(6)
         u = self.bias.reshape(-1) + self.expanded() @ e

@@ -22,6 +22,7 @@ leading axis for offline use.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -73,14 +74,14 @@ def fused_pitch_roll_from_quat(w: float, x: float, y: float, z: float) -> tuple[
     return _asin_clamped(2.0 * (w * y - x * z)), _asin_clamped(2.0 * (w * x + y * z))
 
 
-def fused_pitch_roll_from_rotmat(R) -> tuple[float, float]:
+def fused_pitch_roll_from_rotmat(R: Sequence) -> tuple[float, float]:
     """Fused pitch and roll of a body->world rotation matrix (3x3 nested sequence or a flat 9-vector)."""
     if len(R) == 9:
         return _asin_clamped(-float(R[6])), _asin_clamped(float(R[7]))
     return _asin_clamped(-float(R[2][0])), _asin_clamped(float(R[2][1]))
 
 
-def fused_from_quat(q) -> FusedAngles:
+def fused_from_quat(q: Sequence[float] | np.ndarray) -> FusedAngles:
     """Fused pitch, roll, yaw and hemisphere of a quaternion ``(w, x, y, z)``.
 
     The quaternion is normalized first; ``q`` and ``-q`` give the same result.
@@ -111,7 +112,7 @@ def _yaw_of_rotmat(R11, R12, R13, R21, R22, R23, R31, R32, R33) -> float:
     return wrap_angle(yaw)
 
 
-def fused_from_rotmat(R) -> FusedAngles:
+def fused_from_rotmat(R: Sequence | np.ndarray) -> FusedAngles:
     """Fused pitch, roll, yaw and hemisphere of a body->world rotation matrix (3x3, or MuJoCo's flat 9-vector)."""
     M = np.asarray(R, dtype=float).reshape(3, 3)
     if not np.all(np.isfinite(M)):
