@@ -22,6 +22,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "real source only)")
     p.add_argument("--no-calibration", action="store_true",
                    help="ignore <config>.calibration.toml and use the config's [model] values")
+    p.add_argument("--report", type=Path, default=None, metavar="DIR",
+                   help="when the study has stopped, also write its report (as `mfgait report STUDY --out DIR`)")
     p.set_defaults(func=run)
 
 
@@ -34,4 +36,12 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--workers {args.workers}: must be >= 1")
     cfg = load_config(args.config, use_calibration=not args.no_calibration)
     summary = learn(cfg, study_path=args.study, method=args.method, workers=args.workers)
-    return 1 if summary.aborted else 0
+    if summary.aborted:
+        return 1
+    if args.report is not None:
+        from mfgait.report.build import build_report
+        from mfgait.report.data import load_study_data
+
+        rep = build_report(load_study_data(str(summary.study_path)), args.report, 5, None, 35)
+        print(f"report: {len(rep.figures)} figures and {rep.out / 'index.html'}")
+    return 0

@@ -116,6 +116,7 @@ class LearnSummary:
     best_real: dict | None = None
     seconds: float = 0.0
     evaluated_now: int = 0
+    study_path: Path | None = None
     extra: dict = field(default_factory=dict)
 
 
@@ -324,6 +325,7 @@ class Learner:
             best_real=None if best is None else {"number": best.number, "params": best.params, "cost": best.value},
             seconds=seconds,
             evaluated_now=evaluated,
+            study_path=s.path,
         )
 
     def print_summary(self, sm: LearnSummary) -> None:
