@@ -228,3 +228,39 @@ def test_nan_costs_fail_the_trial_and_store_no_value(tmp_path):
     assert "non-finite" in trials[0].reason and "non-finite" in trials[1].reason
     assert trials[0].value is None and trials[1].value is None
     assert out.getvalue().count("FAILED") == 2
+
+
+def test_mujoco_sim_and_proxy_end_to_end(tmp_path):
+    """The real pieces: MuJoCo trials in a worker process (sim) and in-process (proxy), costed by mfgait.cost."""
+    from mfgait.cost import log_integral
+    from mfgait.sim import SimRunner, TrialConfig
+
+    data = {
+        "experiment": {"name": "mj", "seed": 1},
+        "parameters": {"FootAngleY.P": [0.0, 2.0], "FootAngleY.D": [0.0, 2.0]},
+        "sim": {"trials": 2, "workers": 2},
+        "real": {"backend": "proxy"},
+        "sources": {"sim": 1.0, "real": 10.0},
+        "cost": {"walk_in_place": 0.3, "walk_forward": 0.7, "s": 0.027, "gamma": 12.0, "psi_j": 0.089},
+        "model": {"mu_sim": 0.0242, "mu_eps": 0.0342, "s_tot": 0.05, "noise_sim": 0.001, "noise_real": 0.008},
+        "stop": {"eps_kld": "none", "max_iter": 2, "max_real": 1},
+    }
+    cfg = parse_config(data, tmp_path / "mj.toml")
+    study, _ = open_study(cfg, tmp_path / "mj.db", "mfes")
+    A = {"FootAngleY.P": 0.3, "FootAngleY.D": 0.1}
+    enqueue(study, [(A, "sim"), (A, "real")])
+    study.close()
+    summary = learn(cfg, tmp_path / "mj.db", "mfes", out=io.StringIO())
+    assert summary.iterations == 2
+    trials = Study.load(tmp_path / "mj.db").trials
+    trial = TrialConfig(walk_in_place=0.3, walk_forward=0.7)
+    sim_runner, proxy_runner = SimRunner("sim"), SimRunner("proxy")
+    seeds = [trial_seed(1, SIM_STREAM, 0, k) for k in range(2)]
+    integrals = [log_integral(sim_runner.run(A, s, trial, log_joints=False).log, "sagittal") for s in seeds]
+    nu0 = 0.027 / (1 + math.exp(-12.0 * (math.hypot(0.3, 0.1) - 0.75 * math.hypot(2.0, 2.0))))
+    assert trials[0].value == pytest.approx(np.mean(integrals) + nu0, rel=1e-9)
+    from mfgait.experiment.sim_eval import REAL_STREAM
+
+    real_log = proxy_runner.run(A, trial_seed(1, REAL_STREAM, 1), trial, log_joints=False).log
+    assert trials[1].value == pytest.approx(log_integral(real_log, "sagittal") + nu0, rel=1e-9)
+    assert trials[1].value != trials[0].value
