@@ -34,9 +34,9 @@ class ForresterPair:
 
 
 def _design():
-    X0 = np.linspace(0.05, 0.95, 7).reshape(-1, 1)
-    d0 = np.array([0, 1, 0, 1, 0, 1, 0])
-    return X0, d0
+    X0 = np.array([[0.15], [0.5], [0.85], [0.3]])
+    d0 = [1, 0, 1, 0]
+    return [(x, "real" if d else "sim") for x, d in zip(X0, d0, strict=True)]
 
 
 def _make(name):
@@ -62,18 +62,20 @@ def test_adapter_short_run(name):
 
     peer = _make(name)
     prob = ForresterPair()
-    X0, d0 = _design()
-    tr = run_peer(prob, peer, seed=3, budget=19.0, X0=X0, delta0=d0,
-                  regret=lambda p, x: p(x, "real") - p.optimum, max_iters=2)
-    assert tr["init_cost"] == 13.0
-    assert 1 <= len(tr["cost"]) <= 2
-    assert len(tr["regret"]) == len(tr["cost"]) == len(tr["source"]) == len(tr["seconds"])
-    assert set(tr["source"]) <= {"sim", "real"}
-    assert all(0.0 <= x[0] <= 1.0 for x in tr["x"])
+    run = run_peer(prob, peer, seed=3, budget=10.0, design=_design(), max_iters=2)
+    tr = run["trace"]
+    assert [e["origin"] for e in tr[:4]] == ["enqueued"] * 4 and tr[3]["cost"] == 8.0
+    prop = tr[4:]
+    assert 1 <= len(prop) <= 2 and all(e["origin"] == "proposed" for e in prop)
+    assert all(e["source"] in ("sim", "real") for e in prop)
+    assert all(0.0 <= e["x"][0] <= 1.0 for e in prop)
     # regret of a point of [0, 1] against the brute-force optimum is >= 0 and bounded by the range of f
-    assert all(0.0 <= r <= 22.0 for r in [tr["regret0"], *tr["regret"]])
-    assert all(s > 0 for s in tr["seconds"])
-    np.testing.assert_allclose(np.diff([13.0, *tr["cost"]]), [3.0 if s == "real" else 1.0 for s in tr["source"]])
+    assert all(e["regret"] is not None and 0.0 <= e["regret"] <= 22.0 for e in tr[1:])
+    assert len(run["proposal_seconds"]) == len(prop) and all(s > 0 for s in run["proposal_seconds"])
+    np.testing.assert_allclose(np.diff([e["cost"] for e in tr[3:]]),
+                               [3.0 if e["source"] == "real" else 1.0 for e in prop])
+    # the recommendation is a point of the box and the real source's value there is finite
+    assert all(len(e["rec_x"]) == 1 and 0.0 <= e["rec_x"][0] <= 1.0 for e in tr[1:])
 
 
 @pytest.mark.parametrize("name", ["emukit", "mfmes"])

@@ -12,7 +12,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.peers.common import PeerProposal, from_unit, minimize_mean, to_unit  # noqa: E402
 from benchmarks.peers.loop import run_peer  # noqa: E402
-from benchmarks.peers.report import BEGIN, END, n_real_at, quartiles, regret_at, replace_section  # noqa: E402
+from benchmarks.peers.report import BEGIN, END, quartiles, replace_section  # noqa: E402
 
 
 def _forrester(x):
@@ -59,6 +59,7 @@ class _ScriptedPeer:
     def __init__(self, script):
         self.script = list(script)
         self.calls = 0
+        self.recommend_calls = 0
 
     def _best_real(self, X, delta, y):
         real = delta == 1
@@ -67,37 +68,59 @@ class _ScriptedPeer:
     def propose(self, bounds, costs, X, delta, y, seed):
         x, s = self.script[self.calls]
         self.calls += 1
-        info = {"seconds": 0.5, "fit_s": 0.2, "acq_s": 0.3, "cpu_s": 0.4}
+        info = {"seconds": 0.5, "fit_s": 0.2, "acq_s": 0.3, "cpu_s": 0.4, "rec_s": 0.1}
         return PeerProposal(np.array([x]), s, self._best_real(X, delta, y), info)
 
     def recommend(self, bounds, X, delta, y, seed):
+        self.recommend_calls += 1
         return self._best_real(X, delta, y)
 
 
-def _regret(problem, x):
-    return problem(x, "real") - problem.optimum
+def test_run_loop_follows_mfgait_budget_rule_and_regret():
+    from mfgait.bench.runner import value_at_budget
 
-
-def test_run_loop_budget_costs_and_regret():
     prob = ForresterPair()
-    X0 = np.array([[0.1], [0.5], [0.9]])
-    d0 = np.array([0, 0, 1])
-    script = [(0.2, "sim"), (0.75, "real"), (0.3, "sim"), (0.76, "real"), (0.4, "real")]
+    design = [(np.array([0.9]), "real"), (np.array([0.1]), "sim"), (np.array([0.5]), "sim")]
+    script = [(0.2, "sim"), (0.75, "real"), (0.3, "sim"), (0.76, "real"), (0.4, "real"), (0.1, "sim")]
     peer = _ScriptedPeer(script)
-    # init cost 1 + 1 + 3 = 5; then +1 -> 6, +3 -> 9, +1 -> 10, next real would be 13 > 12: stop
-    tr = run_peer(prob, peer, seed=0, budget=12.0, X0=X0, delta0=d0, regret=_regret)
-    assert tr["init_cost"] == 5.0
-    assert tr["cost"] == [6.0, 9.0, 10.0]
-    assert tr["n_real"] == [1, 2, 2]
-    assert tr["source"] == ["sim", "real", "sim"]
+    # design cost 3 + 1 + 1 = 5; then +1 -> 6, +3 -> 9, +1 -> 10, +3 -> 13 >= 12: stop (last one overshoots)
+    run = run_peer(prob, peer, seed=0, budget=12.0, design=design)
+    tr = run["trace"]
+    assert [e["cost"] for e in tr] == [3.0, 4.0, 5.0, 6.0, 9.0, 10.0, 13.0]
+    assert [e["n_real"] for e in tr] == [1, 1, 1, 1, 2, 2, 3]
+    assert [e["origin"] for e in tr] == ["enqueued"] * 3 + ["proposed"] * 4
+    assert peer.calls == 4
     r09 = _forrester(0.9) - prob.optimum
     r075 = _forrester(0.75) - prob.optimum
-    assert tr["regret0"] == pytest.approx(r09)
-    assert tr["regret"] == pytest.approx([r09, r075, r075])
-    assert regret_at(tr, 5.5) == pytest.approx(r09)
-    assert regret_at(tr, 9.0) == pytest.approx(r075)
-    assert n_real_at(tr, 5.5) == 1 and n_real_at(tr, 12) == 2
-    assert tr["seconds"] == [0.5, 0.5, 0.5]
+    r076 = _forrester(0.76) - prob.optimum
+    assert [e["regret"] for e in tr] == pytest.approx([r09] * 4 + [r075] * 2 + [r076])
+    assert value_at_budget(tr, 8.0) == pytest.approx(r09)
+    assert value_at_budget(tr, 12.0) == pytest.approx(r075)
+    assert value_at_budget(tr, 12.0, "n_real") == 2
+    assert run["proposal_seconds"] == [0.5] * 4
+    # recommendations during the design (after tells 1 and 2) and after the last tell come from recommend()
+    assert peer.recommend_calls == 3
+
+
+def test_summary_uses_mfgait_statistics_and_times():
+    from benchmarks.peers.report import problem_table, summarize_problem, verdict
+
+    def fake(method, regrets, secs):
+        tr = [{"cost": float(c), "n_real": 1, "regret": r, "origin": "proposed", "seconds": secs, "rec_s": 1.0}
+              for c, r in zip([4, 8], regrets, strict=True)]
+        return {"method": method, "seed": 0, "trace": tr}
+
+    runs = [fake("mfes", [2.0, 1.0], 0.1), fake("mfes", [2.0, 3.0], 0.3), fake("mfes", [2.0, 5.0], 0.2),
+            fake("botorch-mf-mes", [1.0, 2.0], 2.0)]
+    s = summarize_problem(runs, ["mfes", "es", "botorch-mf-mes"], [4.0, 8.0])
+    assert "es" not in s
+    assert s["mfes"]["8"]["median"] == pytest.approx(3.0) and s["mfes"]["8"]["q25"] == pytest.approx(2.0)
+    assert s["mfes"]["_timing"]["sec_per_proposal"] == pytest.approx(0.2)
+    assert s["mfes"]["_timing"]["sec_per_ask"] == pytest.approx(1.2)
+    lines = verdict(s, [4.0, 8.0])
+    assert "LOSES to the best peer `botorch-mf-mes`" in lines[0] and "LOSES" in lines[1]
+    table = problem_table(s, [4.0, 8.0])
+    assert "| `mfes` | 3 | 2 [2, 2] | 3 [2, 4] |" in table
 
 
 def test_quartiles_match_numpy_and_ignore_nan():

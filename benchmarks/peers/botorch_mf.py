@@ -81,7 +81,8 @@ class _BotorchMF:
         d = bounds.shape[0]
         with Stopwatch() as fit_sw:
             model, U, rng = self._fit_seeded(bounds, X, delta, y, seed)
-        rec_u = self._recommend_unit(model, U, delta, rng)
+        with Stopwatch() as rec_sw:
+            rec_u = self._recommend_unit(model, U, delta, rng)
         with Stopwatch() as acq_sw:
             acqf = self._acquisition(model, d, costs, rec_u)
             box = torch.stack([torch.zeros(d + 1, dtype=torch.double), torch.ones(d + 1, dtype=torch.double)])
@@ -101,6 +102,7 @@ class _BotorchMF:
             "acq_s": acq_sw.wall,
             "seconds": fit_sw.wall + acq_sw.wall,
             "cpu_s": fit_sw.cpu + acq_sw.cpu,
+            "rec_s": rec_sw.wall,
             "acq_value": float(value.detach().reshape(-1)[0]),
         }
         return PeerProposal(x=from_unit(x_new[:d], bounds), source=source, rec_x=from_unit(rec_u, bounds), info=info)

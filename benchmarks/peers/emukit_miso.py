@@ -99,7 +99,8 @@ class EmukitMisoES:
         d = bounds.shape[0]
         with Stopwatch() as fit_sw:
             model, U, rng = self._fit_seeded(bounds, X, delta, y, seed)
-        rec_u = self._recommend_unit(model, U, delta, rng)
+        with Stopwatch() as rec_sw:
+            rec_u = self._recommend_unit(model, U, delta, rng)
 
         space = ParameterSpace(
             [ContinuousParameter(f"x{i}", 0.0, 1.0) for i in range(d)] + [InformationSourceParameter(2)]
@@ -121,6 +122,7 @@ class EmukitMisoES:
             "acq_s": acq_sw.wall,
             "seconds": fit_sw.wall + acq_sw.wall,
             "cpu_s": fit_sw.cpu + acq_sw.cpu,
+            "rec_s": rec_sw.wall,
             "acq_value": float(np.asarray(acq_value).reshape(-1)[0]),
             "rho": float(np.asarray(model.gpy_model.kern.scale).reshape(-1)[0]),
         }

@@ -1,23 +1,37 @@
-"""One optimization run of a peer under mfgait's benchmark protocol.
+"""One optimization run of a peer under the protocol of ``mfgait bench`` (``mfgait.bench.runner``).
 
-The protocol pieces (initial design, budget rule, regret) are passed in, so that ``compare`` can hand
-over exactly those of ``mfgait bench``. The run:
+The same protocol as mfgait's runner, step by step:
 
-1. starts from the initial design ``(X0, delta0)`` evaluated on the problem; its cost counts;
-2. repeats until the next query would exceed the total-cost budget: the peer refits on the whole
-   history and proposes ``(x, source)``; the problem is evaluated; the cost is added;
-3. after every observation records the cumulative cost, the number of real evaluations and the
-   inference regret ``regret(problem, rec_x)`` of the peer's recommendation (the minimizer of its
-   real-source posterior mean). The recommendation after observation t comes from the model that
-   the peer fits for proposal t + 1 (same data); after the last one a final fit gives it.
+1. the initial design (a list of ``(x, source)``, from ``mfgait.bench.runner.initial_design``: real
+   points first, then sim points) is evaluated and its cost counts towards the budget;
+2. while the cumulative cost is below the budget (so the last query may overshoot it by less than one
+   real cost, as with the study's ``max_cost`` stop rule): the peer refits on the whole history and
+   proposes ``(x, source)``; the problem is evaluated;
+3. after every observation the trace gets an entry with the cumulative cost, the numbers of real and
+   sim evaluations, and the recommendation from the data so far with its inference regret
+   ``f_real(x_rec) - optimum``. For the peers the recommendation is the minimizer of the peer's real
+   posterior mean; after a proposed query it comes from the model fitted for the next proposal
+   (same data, fitted once), after the last one and during the initial design from ``recommend``.
+
+The trace entries have the keys of mfgait's runner, so its ``summarize`` / ``value_at_budget`` apply.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import math
+from collections.abc import Sequence
 
 import numpy as np
-from benchmarks.peers.common import PeerMethod
+from benchmarks.peers.common import PeerMethod, Stopwatch
+
+
+def regret_of(problem, x) -> float | None:
+    """Inference regret ``f_real(x) - optimum`` (None without an optimum), as mfgait's runner computes it."""
+    optimum = getattr(problem, "optimum", None)
+    v = float(problem(np.asarray(x, dtype=float), "real"))
+    if not math.isfinite(v):
+        raise ValueError(f"problem returned a non-finite value {v!r} at x={list(x)} on 'real'")
+    return None if optimum is None else v - float(optimum)
 
 
 def run_peer(
@@ -25,70 +39,74 @@ def run_peer(
     method: PeerMethod,
     seed: int,
     budget: float,
-    X0: np.ndarray,
-    delta0: np.ndarray,
-    regret: Callable[[object, np.ndarray], float],
-    max_iters: int = 1000,
-    stop_on_overshoot: bool = True,
+    design: Sequence[tuple[np.ndarray, str]],
+    max_iters: int = 10_000,
 ) -> dict:
-    """Run ``method`` on ``problem``; return a JSON-able trace (lists aligned per observation after the design).
-
-    ``stop_on_overshoot``: stop when the proposed query's cost would take the total past ``budget``
-    (mfgait's rule); otherwise the query is made and the run ends after it.
-    """
+    """Run ``method`` on ``problem`` from ``design`` until ``budget`` is spent; return the run (mfgait's shape)."""
     bounds = np.asarray(problem.bounds, dtype=float)
+    d = bounds.shape[0]
     costs = {k: float(v) for k, v in problem.costs.items()}
-    X = np.asarray(X0, dtype=float).reshape(-1, bounds.shape[0]).copy()
-    delta = np.asarray(delta0, dtype=int).reshape(-1).copy()
-    y = np.array([problem(x, "real" if d == 1 else "sim") for x, d in zip(X, delta, strict=True)], dtype=float)
-    spent = float(sum(costs["real"] if d == 1 else costs["sim"] for d in delta))
-    trace: dict = {
+    X = np.zeros((0, d))
+    delta = np.zeros(0, dtype=int)
+    y = np.zeros(0)
+    trace: list[dict] = []
+    proposal_seconds: list[float] = []
+    cum_cost, n_real, n_sim = 0.0, 0, 0
+
+    def set_recommendation(entry: dict, rec_x) -> None:
+        entry["rec_x"] = None if rec_x is None else [float(v) for v in rec_x]
+        entry["regret"] = None if rec_x is None else regret_of(problem, rec_x)
+
+    def observe(x: np.ndarray, source: str, origin: str) -> dict:
+        nonlocal X, delta, y, cum_cost, n_real, n_sim
+        v = float(problem(np.asarray(x, dtype=float), source))
+        if not math.isfinite(v):
+            raise ValueError(f"problem returned a non-finite value {v!r} at x={list(x)} on {source!r}")
+        X = np.vstack([X, np.asarray(x, dtype=float).reshape(1, d)])
+        delta = np.append(delta, 1 if source == "real" else 0)
+        y = np.append(y, v)
+        cum_cost += costs[source]
+        n_real += source == "real"
+        n_sim += source == "sim"
+        entry = {"iter": len(trace) + 1, "cost": cum_cost, "n_real": n_real, "n_sim": n_sim, "source": source,
+                 "origin": origin, "x": [float(t) for t in x], "y": v}
+        trace.append(entry)
+        return entry
+
+    def final_recommendation() -> np.ndarray | None:
+        if n_real == 0:
+            return None
+        return method.recommend(bounds, X, delta, y, seed=_seed(seed, len(y)))
+
+    with Stopwatch() as total:
+        for x, source in design:
+            if cum_cost >= budget:
+                break
+            if trace:
+                set_recommendation(trace[-1], final_recommendation())
+            observe(np.asarray(x, dtype=float), source, "enqueued")
+        for _ in range(max_iters):
+            if cum_cost >= budget:
+                break
+            p = method.propose(bounds, costs, X, delta, y, seed=_seed(seed, len(y)))
+            if trace:
+                set_recommendation(trace[-1], p.rec_x)
+            if p.source not in costs:
+                raise RuntimeError(f"{method.name} proposed source {p.source!r}, not one of {sorted(costs)}")
+            x = np.clip(np.asarray(p.x, dtype=float).reshape(d), bounds[:, 0], bounds[:, 1])
+            entry = observe(x, p.source, "proposed")
+            entry.update({k: float(p.info[k]) for k in ("seconds", "fit_s", "acq_s", "cpu_s", "rec_s") if k in p.info})
+            proposal_seconds.append(float(p.info["seconds"]))
+        if trace:
+            set_recommendation(trace[-1], final_recommendation())
+    return {
         "method": method.name,
         "seed": int(seed),
-        "init_cost": spent,
-        "init_n": int(len(y)),
-        "init_n_real": int(np.sum(delta == 1)),
-        "cost": [],
-        "n_real": [],
-        "regret": [],
-        "source": [],
-        "x": [],
-        "seconds": [],
-        "fit_s": [],
-        "acq_s": [],
-        "cpu_s": [],
-        "n_obs_at_proposal": [],
+        "seconds": total.wall,
+        "median_ask_seconds": float(np.median(proposal_seconds)) if proposal_seconds else None,
+        "proposal_seconds": proposal_seconds,
+        "trace": trace,
     }
-    pending_rec = False  # the last entry of trace still waits for its recommendation's regret
-    for it in range(max_iters):
-        p = method.propose(bounds, costs, X, delta, y, seed=_seed(seed, len(y)))
-        if pending_rec:
-            trace["regret"].append(float(regret(problem, p.rec_x)))
-            pending_rec = False
-        else:
-            trace["regret0"] = float(regret(problem, p.rec_x))  # recommendation from the initial design
-        c = costs[p.source]
-        if stop_on_overshoot and spent + c > budget + 1e-9:
-            break
-        y_new = float(problem(p.x, p.source))
-        X = np.vstack([X, p.x.reshape(1, -1)])
-        delta = np.append(delta, 1 if p.source == "real" else 0)
-        y = np.append(y, y_new)
-        spent += c
-        trace["cost"].append(spent)
-        trace["n_real"].append(int(np.sum(delta == 1)))
-        trace["source"].append(p.source)
-        trace["x"].append([float(v) for v in p.x])
-        for k in ("seconds", "fit_s", "acq_s", "cpu_s"):
-            trace[k].append(float(p.info[k]))
-        trace["n_obs_at_proposal"].append(int(len(y) - 1))
-        pending_rec = True
-        if spent >= budget - 1e-9 or it == max_iters - 1:
-            break
-    if pending_rec:
-        rec_x = method.recommend(bounds, X, delta, y, seed=_seed(seed, len(y)))
-        trace["regret"].append(float(regret(problem, rec_x)))
-    return trace
 
 
 def _seed(seed: int, n: int) -> int:

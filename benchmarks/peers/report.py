@@ -1,7 +1,10 @@
 """Statistics of the comparison and the peer section of ``benchmarks/RESULTS.md``.
 
-The section lives between the markers ``<!-- peers:begin -->`` and ``<!-- peers:end -->``; rewriting it
-leaves the rest of the file (mfgait's own sections, written by the bench work) byte for byte unchanged.
+Regret statistics come from mfgait's own ``mfgait.bench.runner.summarize`` (median and quartiles of
+the inference regret at each budget, median real evaluations), applied to mfgait's and the peers' runs
+alike. The section lives between ``<!-- peers:begin -->`` and ``<!-- peers:end -->``; rewriting it leaves
+the rest of the file (mfgait's own sections, written by the bench work) byte for byte unchanged.
+Hand-written analysis of a run is kept in ``benchmarks/peers/NOTES.md`` and copied into the section.
 """
 
 from __future__ import annotations
@@ -14,59 +17,57 @@ import numpy as np
 
 BEGIN = "<!-- peers:begin -->"
 END = "<!-- peers:end -->"
-
-
-def regret_at(trace: dict, budget: float) -> float:
-    """Inference regret of the recommendation held when the cumulative cost first reaches ``budget``.
-
-    That is the regret after the last observation whose cumulative cost is <= ``budget``; before the
-    first observation it is the regret of the initial design's recommendation (``regret0``), or NaN
-    when the trace has none.
-    """
-    costs = np.asarray(trace["cost"], dtype=float)
-    k = int(np.searchsorted(costs, budget + 1e-9, side="right"))
-    if k == 0:
-        return float(trace.get("regret0", math.nan))
-    return float(trace["regret"][k - 1])
-
-
-def n_real_at(trace: dict, budget: float) -> int:
-    """Real evaluations (initial design included) made with cumulative cost <= ``budget``."""
-    costs = np.asarray(trace["cost"], dtype=float)
-    k = int(np.searchsorted(costs, budget + 1e-9, side="right"))
-    if k == 0:
-        return int(trace.get("init_n_real", 0))
-    return int(trace["n_real"][k - 1])
+NOTES = Path(__file__).with_name("NOTES.md")
 
 
 def quartiles(values: list[float]) -> tuple[float, float, float]:
-    """(25th percentile, median, 75th percentile), linear interpolation as numpy's default; NaN if empty."""
-    v = np.asarray([x for x in values if np.isfinite(x)], dtype=float)
+    """(25th percentile, median, 75th percentile), numpy's linear interpolation; NaN if empty."""
+    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
     if v.size == 0:
         return (math.nan, math.nan, math.nan)
     q25, q50, q75 = np.percentile(v, [25, 50, 75])
     return float(q25), float(q50), float(q75)
 
 
-def summarize(runs: dict[str, list[dict]], budgets: list[float]) -> dict:
-    """Per method: regret quartiles at each budget, median real evaluations and seconds per proposal."""
-    out = {}
-    for method, traces in runs.items():
-        secs = [s for t in traces for s in t.get("seconds", [])]
-        cpus = [s for t in traces for s in t.get("cpu_s", [])]
-        out[method] = {
-            "n_seeds": len(traces),
-            "regret": {str(b): quartiles([regret_at(t, b) for t in traces]) for b in budgets},
-            "n_real": float(np.median([n_real_at(t, budgets[-1]) for t in traces])) if traces else math.nan,
-            "sec_per_proposal": float(np.median(secs)) if secs else math.nan,
-            "cpu_per_proposal": float(np.median(cpus)) if cpus else math.nan,
-            "n_proposals": len(secs),
+def proposal_times(run: dict) -> tuple[list[float], list[float]]:
+    """(seconds per proposal, seconds per ask incl. recommendation) of one run.
+
+    mfgait: ``seconds_propose`` of each proposed trial, plus its ``seconds_recommend`` for the ask.
+    Peers: fit + acquisition, plus the posterior-mean minimization for the ask.
+    """
+    if "recommend_seconds" in run:  # an mfgait run
+        prop = list(run.get("proposal_seconds", []))
+        rec = list(run.get("recommend_seconds", []))
+        return prop, [p + r for p, r in zip(prop, rec, strict=False)]
+    prop, ask = [], []
+    for e in run["trace"]:
+        if e.get("origin") == "proposed" and "seconds" in e:
+            prop.append(float(e["seconds"]))
+            ask.append(float(e["seconds"]) + float(e.get("rec_s", 0.0)))
+    return prop, ask
+
+
+def summarize_problem(runs: list[dict], methods: list[str], budgets: list[float]) -> dict:
+    """mfgait's regret summary plus timing per method (only methods with runs)."""
+    from mfgait.bench.runner import summarize
+
+    present = [m for m in methods if any(r["method"] == m for r in runs)]
+    out = summarize(runs, present, budgets)
+    for m in present:
+        mr = [r for r in runs if r["method"] == m]
+        prop = [t for r in mr for t in proposal_times(r)[0]]
+        ask = [t for r in mr for t in proposal_times(r)[1]]
+        out[m]["_timing"] = {
+            "n_seeds": len(mr),
+            "sec_per_proposal": float(np.median(prop)) if prop else math.nan,
+            "sec_per_ask": float(np.median(ask)) if ask else math.nan,
+            "n_proposals": len(prop),
         }
     return out
 
 
-def _fmt(v: float) -> str:
-    if not np.isfinite(v):
+def _fmt(v) -> str:
+    if v is None or not np.isfinite(v):
         return "n/a"
     if v == 0:
         return "0"
@@ -79,17 +80,131 @@ def _fmt(v: float) -> str:
 
 
 def problem_table(summary: dict, budgets: list[float]) -> str:
-    """Markdown table: one row per method; regret median [q25, q75] at each budget, real evals, s/proposal."""
-    head = ["method"] + [f"regret @ cost {b:g}" for b in budgets] + ["real evals", "s / proposal", "CPU s / proposal"]
+    """Markdown: one row per method; median [q25, q75] regret per budget, real evals, seconds."""
+    head = (["method", "seeds"] + [f"regret @ cost {b:g}" for b in budgets]
+            + [f"real evals @ {budgets[-1]:g}", "s / proposal", "s / ask incl. rec."])
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for method, s in summary.items():
-        cells = [method]
+        cells = [f"`{method}`", str(s["_timing"]["n_seeds"])]
         for b in budgets:
-            q25, q50, q75 = s["regret"][str(b)]
-            cells.append(f"{_fmt(q50)} [{_fmt(q25)}, {_fmt(q75)}]")
-        cells += [_fmt(s["n_real"]), _fmt(s["sec_per_proposal"]), _fmt(s["cpu_per_proposal"])]
+            e = s[f"{b:g}"]
+            cells.append("n/a" if "median" not in e else f"{_fmt(e['median'])} [{_fmt(e['q25'])}, {_fmt(e['q75'])}]")
+        last = s[f"{budgets[-1]:g}"]
+        cells += [_fmt(last.get("median_n_real")), _fmt(s["_timing"]["sec_per_proposal"]),
+                  _fmt(s["_timing"]["sec_per_ask"])]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def verdict(summary: dict, budgets: list[float], ours: str = "mfes") -> list[str]:
+    """One line per budget: mfgait's MF-ES against the best peer (lowest median regret), lower is better."""
+    peers = [m for m in summary if m not in ("mfes", "es", "ei", "random")]
+    if ours not in summary or not peers:
+        return []
+    out = []
+    for b in budgets:
+        key = f"{b:g}"
+        ov = summary[ours][key].get("median")
+        pv = {m: summary[m][key].get("median") for m in peers if summary[m][key].get("median") is not None}
+        if ov is None or not pv:
+            continue
+        best = min(pv, key=pv.get)
+        tol = 1e-9 + 1e-3 * max(abs(ov), abs(pv[best]))
+        word = "ties with" if abs(ov - pv[best]) <= tol else ("beats" if ov < pv[best] else "LOSES to")
+        out.append(f"- cost {b:g}: `{ours}` {_fmt(ov)} {word} the best peer `{best}` {_fmt(pv[best])}")
+    return out
+
+
+def speed_table(rows: list[dict]) -> str:
+    lines = ["| method | d | n | s / ask (median) | propose | of it: fit | of it: acquisition | recommendation |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| `{r['method']}` | {r['d']} | {r['n']} | {_fmt(r['median_seconds'])} | "
+                     f"{_fmt(r.get('median_propose_seconds'))} | {_fmt(r.get('median_fit_seconds'))} | "
+                     f"{_fmt(r.get('median_acq_seconds'))} | {_fmt(r.get('median_recommend_seconds'))} |")
+    return "\n".join(lines)
+
+
+def section(data: dict) -> str:
+    """The markdown body of the peer section from the JSON of ``compare``."""
+    hw = data.get("hardware", {})
+    ps = data.get("peer_settings", {})
+    proto = data.get("protocol", {})
+    fr = proto.get("fractions", [0.25, 0.5, 0.75, 1.0])
+    L = ["## Side by side with emukit and BoTorch (issue 5)", "",
+         "_This section is generated by `python -m benchmarks.peers.compare` (see `benchmarks/peers/`); "
+         "edit `benchmarks/peers/NOTES.md` for the analysis, not the text between the markers._", "",
+         "Commands that produced these numbers (`--resume` adds runs to the same JSON):", "", "```"]
+    L += data.get("commands", [data.get("command", "")]) + ["```", ""]
+    L += [f"Run {data.get('started', '?')} to {data.get('finished', '?')}; "
+          f"{proto.get('jobs', 1)} task(s) in parallel, {proto.get('threads', 1)} BLAS/torch thread(s) each, "
+          f"on a shared machine (load average at the start `{hw.get('loadavg', '?')}`, at the end "
+          f"`{data.get('hardware_end', {}).get('loadavg', '?')}`): timings are noisy, compare them within a row.", "",
+          f"Hardware: `nproc` = {hw.get('nproc', '?')}, Python {hw.get('python', '?')}; versions "
+          + ", ".join(f"{k} {v}" for k, v in hw.get("versions", {}).items() if v) + ".", "",
+          "```", hw.get("lscpu_head", ""), "```", ""]
+    L += ["**Protocol** (mfgait's `mfgait bench`, `mfgait.bench.runner`): the built-in problem objects with their "
+          "costs; seeds 0..N-1; the seeded initial design `initial_design(problem, seed, init_real="
+          f"{proto.get('init_real', 2)}, init_sim={proto.get('init_sim', 2)})` (the real points are shared by all "
+          "methods; every method that uses the sim source, i.e. `mfes` and all peers, also gets the sim points; "
+          "`es` gets only the real ones); its cost counts; queries while the cumulative cost is below the budget "
+          "(the last one may overshoot); after every observation the recommendation from the data so far. "
+          "Recommendation rule for every GP method: the minimizer of that model's real-source posterior mean; "
+          "inference regret `f_real(x_rec) - optimum` and its median / quartiles / real evaluations by mfgait's "
+          f"`summarize` at {', '.join(f'{f:g}' for f in fr)} of the budget. Cells: median [25 %, 75 %].", "",
+          "**Timing columns**: `s / proposal` is one proposal with the model fit included (mfgait: "
+          "`propose()`, whose hyperparameters are fixed, so it has no fit; peers: hyperparameter fit + "
+          "acquisition optimization); `s / ask incl. rec.` adds the posterior-mean minimization that gives the "
+          "recommendation (mfgait's `Study.ask()` stores one with every proposal).", "",
+          "**Methods and settings**:", "",
+          "- `mfes`, `es`: mfgait (`mfgait.bo.propose`), 50 representer points, the problem's fixed "
+          "hyperparameters (`problem.model`, fitted offline to 64 Sobol points of the sim source and the "
+          "difference, see `mfgait.bench.problems`). The peers instead fit their hyperparameters to the data "
+          "of the run at every proposal, as their tutorials do; this is a real difference between the tools, "
+          "and mfgait's prior knowledge is an advantage on these problems.",
+          f"- `emukit-miso-es`: emukit 0.5.1 `MultiInformationSourceEntropySearch` / cost on "
+          f"`GPyLinearMultiFidelityModel(LinearMultiFidelityKernel([RBF-ARD, RBF-ARD]))`, scale rho and both "
+          f"noises fitted, {ps.get('emukit-miso-es', {}).get('n_optimization_restarts', '?')} ML restarts; "
+          f"{ps.get('emukit-miso-es', {}).get('num_representer_points', '?')} representer points, "
+          f"100 innovation samples; `MultiSourceAcquisitionOptimizer(GradientAcquisitionOptimizer(num_samples="
+          f"{ps.get('emukit-miso-es', {}).get('num_anchor_samples', '?')}))` (emukit's default is 1000 anchors).",
+          f"- `botorch-mf-mes`: BoTorch `qMultiFidelityMaxValueEntropy` on `SingleTaskMultiFidelityGP` "
+          f"(binary fidelity, target s = 1 = real), `AffineFidelityCostModel` + `InverseCostWeightedUtility`, "
+          f"candidate set {ps.get('botorch-mf-mes', {}).get('n_candidates', '?')} points, "
+          f"`optimize_acqf_mixed(num_restarts={ps.get('botorch-mf-mes', {}).get('num_restarts', '?')}, "
+          f"raw_samples={ps.get('botorch-mf-mes', {}).get('raw_samples', '?')})`.",
+          f"- `botorch-mf-kg`: BoTorch `qMultiFidelityKnowledgeGradient`, same model and cost utility, "
+          f"num_fantasies={ps.get('botorch-mf-kg', {}).get('num_fantasies', '?')}, "
+          f"num_restarts={ps.get('botorch-mf-kg', {}).get('num_restarts', '?')}, "
+          f"raw_samples={ps.get('botorch-mf-kg', {}).get('raw_samples', '?')}, "
+          f"maxiter={ps.get('botorch-mf-kg', {}).get('maxiter', '?')} (BoTorch's tutorial uses 128 fantasies; "
+          "fewer here, to fit the machine, which weakens KG).", ""]
+    runs = data.get("runs", [])
+    for prob in data.get("problems", []):
+        pr = [r for r in runs if r["problem"] == prob]
+        if not pr:
+            continue
+        budget = data["budgets"][prob]
+        budgets = [f * budget for f in fr]
+        summ = summarize_problem(pr, data.get("methods", []), budgets)
+        L += [f"### {prob} (budget {budget:g}; seeds {len({r['seed'] for r in pr})})", "",
+              problem_table(summ, budgets), ""]
+        v = verdict(summ, budgets)
+        if v:
+            L += ["MF-ES against the best peer (median inference regret, lower is better):", ""] + v + [""]
+    if data.get("speed"):
+        rows = data["speed"]
+        L += ["### Speed: one proposal at n = 150 observations in 4-D (two sources, mfgait's speed data)", "",
+              speed_table(rows), ""]
+        by = {r["method"]: r["median_seconds"] for r in rows}
+        if "mfes" in by and "emukit-miso-es" in by and by["mfes"] > 0:
+            ratio = by["emukit-miso-es"] / by["mfes"]
+            goal = "meets" if ratio >= 10 else "MISSES"
+            L += [f"emukit MISO-ES / mfgait MF-ES at equal representer points: **{ratio:.1f}x** "
+                  f"({goal} the goal of at least 10x).", ""]
+    if NOTES.exists():
+        L += ["### Analysis", "", NOTES.read_text().strip(), ""]
+    return "\n".join(L)
 
 
 def replace_section(path: Path, body: str) -> None:
@@ -103,3 +218,7 @@ def replace_section(path: Path, body: str) -> None:
     else:
         text = (text.rstrip() + "\n\n" if text.strip() else "") + block + "\n"
     path.write_text(text)
+
+
+def write_results(data: dict, path: Path) -> None:
+    replace_section(path, section(data))

@@ -1,0 +1,321 @@
+"""``python -m benchmarks.peers.compare``: mfgait's MF-ES against emukit and BoTorch, side by side.
+
+Every (problem, seed) task runs every method in one process, one after the other, on exactly the
+protocol of ``mfgait bench`` (``mfgait.bench.runner``): the same built-in problem objects (bounds,
+costs, optimum), the same seeded initial design (``initial_design``: ``init_real`` real points shared by
+all methods, plus ``init_sim`` sim points for every method that uses the sim source), the same budget
+rule (query while the cumulative cost is below the budget), and mfgait's own ``summarize`` for the
+regret statistics. mfgait's methods run through ``run_one`` (a real Study); the peers through
+``benchmarks.peers.loop.run_peer``.
+
+The JSON (``--out``) is written after every task, so an interrupted run continues with ``--resume``.
+At the end the peer section of ``benchmarks/RESULTS.md`` (between ``<!-- peers:begin -->`` and
+``<!-- peers:end -->``) is rewritten; nothing else in that file changes.
+
+Example::
+
+    python -m benchmarks.peers.compare --problems forrester,currin --seeds 10 --budget 30 \\
+        --out benchmarks/out/peers.json --jobs 2 --speed
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+MFGAIT_METHODS = ("mfes", "es", "ei", "random")
+PEER_METHODS = ("emukit-miso-es", "botorch-mf-mes", "botorch-mf-kg")
+DEFAULT_METHODS = ("mfes", "es", "emukit-miso-es", "botorch-mf-mes", "botorch-mf-kg")
+FRACTIONS = (0.25, 0.5, 0.75, 1.0)
+
+
+# --------------------------------------------------------------------------------------- settings
+def peer_settings(args: argparse.Namespace) -> dict:
+    """The constructor options of each peer (recorded in the JSON and in RESULTS.md)."""
+    return {
+        "emukit-miso-es": {
+            "num_representer_points": args.representer_points,
+            "num_samples": 100,
+            "n_optimization_restarts": args.emukit_restarts,
+            "num_anchor_samples": args.emukit_anchors,
+        },
+        "botorch-mf-mes": {"n_candidates": 1000, "num_restarts": args.mes_restarts, "raw_samples": args.mes_raw},
+        "botorch-mf-kg": {
+            "num_fantasies": args.kg_fantasies,
+            "num_restarts": args.kg_restarts,
+            "raw_samples": args.kg_raw,
+            "maxiter": args.kg_maxiter,
+        },
+    }
+
+
+def make_peer(name: str, settings: dict):
+    if name == "emukit-miso-es":
+        from benchmarks.peers.emukit_miso import EmukitMisoES
+
+        return EmukitMisoES(**settings[name])
+    from benchmarks.peers.botorch_mf import BotorchMFKG, BotorchMFMES
+
+    if name == "botorch-mf-mes":
+        return BotorchMFMES(**settings[name])
+    if name == "botorch-mf-kg":
+        return BotorchMFKG(**settings[name])
+    raise ValueError(f"unknown peer {name!r}; choose from {', '.join(PEER_METHODS)}")
+
+
+def limit_threads(n: int) -> None:
+    """The same number of BLAS / torch threads for every method (the machine is shared)."""
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(n)
+    try:
+        import torch
+
+        torch.set_num_threads(n)
+    except ImportError:
+        pass
+
+
+# --------------------------------------------------------------------------------------- one task
+def _mfgait_run(problem, method: str, seed: int, budget: float, workdir: Path, init_real: int, init_sim: int,
+                label: str) -> dict:
+    from mfgait.bench.runner import run_one
+    from mfgait.study import Study
+
+    path = workdir / f"{label}-{method}-seed{seed}.db"
+    run = run_one(problem, method, seed, budget, path, init_real, init_sim, None, None, label=label)
+    study = Study.load(path)
+    try:
+        props = [t.info for t in study.trials if t.info.get("origin") == "proposed"]
+    finally:
+        study.close()
+    run["proposal_seconds"] = [float(i["seconds_propose"]) for i in props if i.get("seconds_propose") is not None]
+    run["recommend_seconds"] = [float(i["seconds_recommend"]) for i in props if i.get("seconds_recommend") is not None]
+    for suffix in ("", "-wal", "-shm"):
+        Path(str(path) + suffix).unlink(missing_ok=True)
+    return run
+
+
+def run_task(problem_name: str, seed: int, methods: list[str], budget: float, init_real: int, init_sim: int,
+             settings: dict, threads: int, workdir: str) -> list[dict]:
+    """All ``methods`` on one (problem, seed); returns their runs (mfgait's run shape plus timings)."""
+    limit_threads(threads)
+    from benchmarks.peers.loop import run_peer
+
+    from mfgait.bench import load_problem
+    from mfgait.bench.runner import SIM_METHODS, initial_design
+
+    problem = load_problem(problem_name)
+    wd = Path(workdir)
+    wd.mkdir(parents=True, exist_ok=True)
+    runs = []
+    for m in methods:
+        t0 = time.perf_counter()
+        if m in MFGAIT_METHODS:
+            run = _mfgait_run(problem, m, seed, budget, wd, init_real, init_sim, problem_name.replace("@", "_"))
+            run["uses_sim"] = m in SIM_METHODS
+        else:
+            design = initial_design(problem, seed, init_real, init_sim)
+            run = run_peer(problem, make_peer(m, settings), seed, budget, design)
+            run["uses_sim"] = True
+        run.update(problem=problem_name, method=m, seed=int(seed), wall_seconds=time.perf_counter() - t0)
+        run.pop("db", None)
+        last = run["trace"][-1] if run["trace"] else {}
+        print(f"  {problem_name} {m} seed {seed}: cost {last.get('cost', 0):g}, {last.get('n_real', 0)} real, "
+              f"regret {last.get('regret')!s:.8}, {run['wall_seconds']:.0f} s", file=sys.stderr, flush=True)
+        runs.append(run)
+    return runs
+
+
+# --------------------------------------------------------------------------------------- speed row
+def speed_row(methods: list[str], settings: dict, d: int, n: int, repeats: int, threads: int) -> list[dict]:
+    """Seconds per proposal at ``n`` observations in ``d`` dimensions on mfgait's speed data, per method.
+
+    mfgait: ``mfgait.bench.speed.time_ask`` (a Study ``ask()``: proposal + stored recommendation).
+    Peers: ``propose`` on the same kind of history (uniform points, sources alternating, mfgait's
+    ``smooth_function``), fit included; the recommendation part is timed separately.
+    """
+    import numpy as np
+
+    limit_threads(threads)
+    from mfgait.bench.speed import smooth_function, time_ask
+
+    rows = []
+    for m in methods:
+        if m in MFGAIT_METHODS:
+            r = time_ask(d, n, m, repeats)
+            rows.append({"method": m, "d": d, "n": n, "repeats": repeats,
+                         "median_seconds": r["median_ask_seconds"],
+                         "median_propose_seconds": r.get("median_propose_seconds"),
+                         "median_recommend_seconds": r.get("median_recommend_seconds")})
+        else:
+            rng = np.random.default_rng([0, d, n])
+            X = rng.random((n, d))
+            src = ["real" if i % 2 else "sim" for i in range(n)]
+            delta = np.array([1 if s == "real" else 0 for s in src])
+            y = np.array([float(smooth_function(X[i], s)[0]) for i, s in enumerate(src)])
+            peer = make_peer(m, settings)
+            tot, fit, acq, rec = [], [], [], []
+            for k in range(repeats):
+                p = peer.propose(np.array([[0.0, 1.0]] * d), {"sim": 1.0, "real": 3.0}, X, delta, y, seed=k)
+                tot.append(p.info["seconds"] + p.info["rec_s"])
+                fit.append(p.info["fit_s"])
+                acq.append(p.info["acq_s"])
+                rec.append(p.info["rec_s"])
+            rows.append({"method": m, "d": d, "n": n, "repeats": repeats,
+                         "median_seconds": float(np.median(tot)),
+                         "median_propose_seconds": float(np.median(np.add(fit, acq))),
+                         "median_fit_seconds": float(np.median(fit)), "median_acq_seconds": float(np.median(acq)),
+                         "median_recommend_seconds": float(np.median(rec))})
+        print(f"  speed {m} d={d} n={n}: {rows[-1]['median_seconds']:.2f} s", file=sys.stderr, flush=True)
+    return rows
+
+
+# --------------------------------------------------------------------------------------- hardware
+def hardware() -> dict:
+    def sh(cmd: str) -> str:
+        try:
+            return subprocess.run(cmd, shell=True, capture_output=True, text=True, timeout=10).stdout.strip()
+        except (OSError, subprocess.SubprocessError):
+            return ""
+
+    versions = {}
+    for mod in ("numpy", "scipy", "torch", "botorch", "gpytorch", "GPy", "emukit", "mfgait"):
+        try:
+            versions[mod] = __import__(mod).__version__
+        except (ImportError, AttributeError):
+            versions[mod] = None
+    return {"nproc": sh("nproc"), "lscpu_head": sh("lscpu | head"), "python": platform.python_version(),
+            "loadavg": sh("cat /proc/loadavg"), "versions": versions}
+
+
+# --------------------------------------------------------------------------------------- main
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.peers.compare", description=__doc__.split("\n\n")[0])
+    p.add_argument("--problems", default="forrester,currin,park,branin,hartmann3,gp-prior-1d,gp-prior-2d",
+                   help="comma-separated built-in problems (mfgait.bench names)")
+    p.add_argument("--methods", default=",".join(DEFAULT_METHODS),
+                   help=f"comma-separated; mfgait: {', '.join(MFGAIT_METHODS)}; peers: {', '.join(PEER_METHODS)}")
+    p.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1 (default 10)")
+    p.add_argument("--budget", type=float, default=30.0, help="total cost budget per run (default 30)")
+    p.add_argument("--budget-for", action="append", default=[], metavar="PROBLEM=C",
+                   help="a different budget for one problem (repeatable)")
+    p.add_argument("--init-real", type=int, default=2, help="initial real points (default 2, as mfgait bench)")
+    p.add_argument("--init-sim", type=int, default=2, help="initial sim points for sim-using methods (default 2)")
+    p.add_argument("--representer-points", type=int, default=50, help="emukit MISO-ES representer points (50)")
+    p.add_argument("--emukit-restarts", type=int, default=5, help="GPy hyperparameter restarts (tutorial: 5)")
+    p.add_argument("--emukit-anchors", type=int, default=1000, help="emukit random anchors per source (default 1000)")
+    p.add_argument("--mes-restarts", type=int, default=10)
+    p.add_argument("--mes-raw", type=int, default=512)
+    p.add_argument("--kg-fantasies", type=int, default=32)
+    p.add_argument("--kg-restarts", type=int, default=5)
+    p.add_argument("--kg-raw", type=int, default=128)
+    p.add_argument("--kg-maxiter", type=int, default=200)
+    p.add_argument("--threads", type=int, default=1, help="BLAS/torch threads per process (default 1)")
+    p.add_argument("--jobs", type=int, default=1, help="(problem, seed) tasks in parallel (default 1)")
+    p.add_argument("--out", type=Path, default=Path("benchmarks/out/peers.json"))
+    p.add_argument("--results", type=Path, default=Path("benchmarks/RESULTS.md"),
+                   help="file whose peer section is rewritten (default benchmarks/RESULTS.md)")
+    p.add_argument("--no-results", action="store_true", help="do not touch the results file")
+    p.add_argument("--resume", action="store_true", help="keep the runs already in --out and add the missing ones")
+    p.add_argument("--speed", action="store_true", help="also time one proposal at n=150 in 4-D for every method")
+    p.add_argument("--speed-methods", default="mfes,emukit-miso-es,botorch-mf-mes,botorch-mf-kg")
+    p.add_argument("--speed-repeats", type=int, default=3)
+    p.add_argument("--report-only", action="store_true", help="only rewrite the results section from --out")
+    p.add_argument("--workdir", type=Path, default=None, help="study databases of mfgait's runs (default /tmp)")
+    return p
+
+
+def _save(path: Path, data: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(data, indent=1))
+    os.replace(tmp, path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    from benchmarks.peers.report import write_results
+
+    if args.report_only:
+        data = json.loads(args.out.read_text())
+        write_results(data, args.results)
+        print(f"rewrote the peer section of {args.results}", file=sys.stderr)
+        return 0
+
+    problems = [s for s in args.problems.split(",") if s]
+    methods = [s for s in args.methods.split(",") if s]
+    for m in methods:
+        if m not in MFGAIT_METHODS + PEER_METHODS:
+            print(f"compare: error: unknown method {m!r}", file=sys.stderr)
+            return 2
+    budgets = {p: args.budget for p in problems}
+    for item in args.budget_for:
+        name, _, val = item.partition("=")
+        budgets[name] = float(val)
+    settings = peer_settings(args)
+    workdir = str(args.workdir or Path("/tmp") / f"mfgait-peers-{os.getpid()}")
+
+    data = {"runs": []}
+    if args.resume and args.out.exists():
+        data = json.loads(args.out.read_text())
+    commands = data.get("commands", [])
+    commands.append("python -m benchmarks.peers.compare " + " ".join(argv if argv is not None else sys.argv[1:]))
+    data.update({
+        "commands": commands,
+        "started": data.get("started") or time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()),
+        "hardware": hardware(),
+        "protocol": {"init_real": args.init_real, "init_sim": args.init_sim, "fractions": list(FRACTIONS),
+                     "threads": args.threads, "jobs": args.jobs},
+        "budgets": {**data.get("budgets", {}), **budgets},
+        "problems": list(dict.fromkeys(data.get("problems", []) + problems)),
+        "methods": list(dict.fromkeys(data.get("methods", []) + methods)),
+        "seeds": sorted(set(data.get("seeds", [])) | set(range(args.seeds))),
+        "peer_settings": settings,
+    })
+    done = {(r["problem"], r["method"], r["seed"]) for r in data["runs"]}
+    tasks = []
+    for seed in range(args.seeds):
+        for prob in problems:
+            todo = [m for m in methods if (prob, m, seed) not in done]
+            if todo:
+                tasks.append((prob, seed, todo))
+    print(f"compare: {len(tasks)} (problem, seed) tasks, methods {methods}", file=sys.stderr, flush=True)
+
+    def collect(runs: list[dict]) -> None:
+        data["runs"].extend(runs)
+        data["finished"] = time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime())
+        _save(args.out, data)
+
+    if args.jobs <= 1:
+        for prob, seed, todo in tasks:
+            collect(run_task(prob, seed, todo, budgets[prob], args.init_real, args.init_sim, settings,
+                             args.threads, workdir))
+    else:
+        with ProcessPoolExecutor(max_workers=args.jobs) as ex:
+            futs = [ex.submit(run_task, prob, seed, todo, budgets[prob], args.init_real, args.init_sim, settings,
+                              args.threads, workdir) for prob, seed, todo in tasks]
+            for f in as_completed(futs):
+                collect(f.result())
+
+    if args.speed:
+        smethods = [s for s in args.speed_methods.split(",") if s]
+        data["speed"] = speed_row(smethods, settings, 4, 150, args.speed_repeats, args.threads)
+        _save(args.out, data)
+    data["hardware_end"] = {"loadavg": hardware()["loadavg"]}
+    _save(args.out, data)
+    if not args.no_results:
+        write_results(data, args.results)
+        print(f"rewrote the peer section of {args.results}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
