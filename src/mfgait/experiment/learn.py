@@ -38,8 +38,9 @@ def protocol(cfg: ExperimentConfig) -> dict[str, float]:
 
 
 def make_sim_batch(cfg: ExperimentConfig, workers: int | None = None) -> SimBatch:
+    n = workers if workers is not None else cfg.sim.workers
     return SimBatch(cfg.sim.runner, "sim", cfg.sim.world, protocol(cfg), cfg.plane,
-                    workers=workers if workers is not None else cfg.sim.workers)
+                    workers=max(1, min(n, cfg.sim.trials)))  # more workers than trials would idle
 
 
 def make_real_backend(cfg: ExperimentConfig, study_path: Path) -> RealBackend:
