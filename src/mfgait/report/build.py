@@ -34,9 +34,14 @@ class Report:
 def study_recommendation(data: StudyData) -> dict | None:
     """The study's recommendation, recomputed from the stored trials.
 
-    Random Search (Algorithm 1) returns its best real point; the GP methods the minimizer of the real-source
-    posterior mean (``mfgait.bo.recommend``), falling back to the recommendation stored with the last trial.
+    For a loaded study this is :meth:`mfgait.study.Study.recommend` (what its next ``ask`` would store).
+    Otherwise: Random Search (Algorithm 1) returns its best real point; the GP methods the minimizer of the
+    real-source posterior mean (``mfgait.bo.recommend``), falling back to the recommendation stored with the
+    last trial.
     """
+    now = data.extra.get("recommendation_now")
+    if isinstance(now, dict) and now.get("x") is not None:
+        return dict(now, origin="recomputed by the study from all complete trials")
     X, delta, y = data.arrays()
     real = delta == 1
     if data.method == "random":

@@ -149,5 +149,6 @@ def study_to_data(study: Any, path: str) -> StudyData:
         trials=trials,
         costs=dict(study.sources),
         penalty=dict(penalty) if isinstance(penalty, dict) else None,
-        extra={"name": getattr(study, "name", None), "seed": getattr(study, "seed", None), "options": options},
+        extra={"name": getattr(study, "name", None), "seed": getattr(study, "seed", None), "options": options,
+               "recommendation_now": study.recommend()},
     )
