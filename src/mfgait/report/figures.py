@@ -96,11 +96,17 @@ def fig_kld(path: Path, series: KLDSeries) -> Path:
         return _empty(path, "KLD (Fig. 5.3)", "no KLD values stored (no trials yet, or a method without ES)")
     fig, ax = plt.subplots(figsize=(7, 3.8))
     ax.plot(series.iterations, series.raw, color=SIM_COLOR, lw=1, marker=".", label=r"raw $E[\Delta H(\theta_t)]$")
+    real = np.array([s == "real" for s in series.sources], dtype=bool)
+    if real.any():
+        ax.scatter(series.iterations[real], series.raw[real], color=REAL_COLOR, s=22, zorder=4,
+                   label="raw, real query")
     ax.plot(series.iterations, series.filtered, color="tab:orange", lw=2, label="filtered $KLD_t$ (5.15)")
     if series.eps is not None:
         ax.axhline(series.eps, color="0.3", ls="--", lw=1, label=rf"$\varepsilon_{{KLD}}$ = {series.eps:g}")
     if series.stop_iteration is not None:
         ax.axvline(series.stop_iteration, color=STOP_COLOR, lw=2, label=f"stop at iteration {series.stop_iteration}")
+    elif series.eps is not None:
+        ax.text(0.99, 0.02, "threshold not reached", transform=ax.transAxes, ha="right", va="bottom", fontsize=8)
     pos = series.raw[series.raw > 0]
     if len(pos) and pos.max() / max(pos.min(), 1e-300) > 50:
         ax.set_yscale("log")

@@ -60,6 +60,7 @@ class KLDSeries:
 
     iterations: np.ndarray
     trial_numbers: np.ndarray
+    sources: list[str]
     raw: np.ndarray
     filtered: np.ndarray
     eps: float | None
@@ -84,7 +85,7 @@ def kld_series(data: StudyData, eps: float | None = None) -> KLDSeries:
     for n_done, t in enumerate(data.complete(), start=1):
         raw = _raw_kld(t.info)
         if raw is not None:
-            rows.append((n_done, t.number, raw, t.info.get("kld_filtered")))
+            rows.append((n_done, t.number, raw, t.info.get("kld_filtered"), t.source))
     raw = np.array([r[2] for r in rows], dtype=float)
     stored = [r[3] for r in rows]
     from_storage = bool(rows) and all(s is not None for s in stored)
@@ -103,6 +104,7 @@ def kld_series(data: StudyData, eps: float | None = None) -> KLDSeries:
     return KLDSeries(
         iterations=iters,
         trial_numbers=numbers,
+        sources=[r[4] for r in rows],
         raw=raw,
         filtered=filtered,
         eps=None if eps is None else float(eps),
