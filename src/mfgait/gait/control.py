@@ -64,6 +64,8 @@ class ControlInterface:
         self.state = self.STOPPED
         self._blend_phase = 0.0  # phase travelled inside the current blend
         self.blend = 0.0  # 0 = halt pose, 1 = full walking motion
+        self._target_key: tuple[float, float, float] | None = None
+        self._target = (0.0, 0.0, 0.0)
 
     @property
     def walking(self) -> bool:
@@ -72,8 +74,12 @@ class ControlInterface:
     def update(self, cmd: GaitCommand) -> None:
         """Advance one control cycle of length ``dt``."""
         cfg, dt = self.cfg, self.dt
-        target = limit_to_unit_pnorm((cmd.gcv_x * cfg.gcv_prescaler_x, cmd.gcv_y * cfg.gcv_prescaler_y,
-                                      cmd.gcv_z * cfg.gcv_prescaler_z), cfg.gcv_norm_p)
+        key = (cmd.gcv_x, cmd.gcv_y, cmd.gcv_z)
+        if key != self._target_key:  # the command rarely changes: cache its p-norm limited target
+            self._target_key = key
+            self._target = limit_to_unit_pnorm((cmd.gcv_x * cfg.gcv_prescaler_x, cmd.gcv_y * cfg.gcv_prescaler_y,
+                                                cmd.gcv_z * cfg.gcv_prescaler_z), cfg.gcv_norm_p)
+        target = self._target
         if not cmd.walk or self.state in (self.STOPPED, self.STOPPING):
             target = (0.0, 0.0, 0.0) if not cmd.walk else target
         # slope limits: accelerating away from zero uses acc, slowing towards zero acc * decToAccRatio

@@ -22,7 +22,13 @@ from dataclasses import dataclass, field
 from mfgait.gait.config import GaitConfig
 from mfgait.gait.control import ControlInterface, GaitCommand
 from mfgait.gait.feedback import FeedbackActions, FusedFeedback
-from mfgait.gait.motion import MotionGenerator, apply_hip_angle, support_coefficient, support_foot_fade
+from mfgait.gait.motion import (
+    MotionGenerator,
+    apply_hip_angle,
+    support_coefficient,
+    support_foot_fade,
+    swing_angle,
+)
 from mfgait.gait.poses import (
     JOINT_NAMES,
     InverseLegPose,
@@ -104,8 +110,10 @@ class GaitEngine:
         hip_y = lean_y + corr.hip_angle_y
         positions: list[float] = []
         # legs
-        for sign, ph in ((1.0, ph_l), (-1.0, ph_r)):
-            leg = m.leg(sign, ph, ph_l, ph_r, gcv)
+        s_l = swing_angle(ph_l, m.marks)
+        s_r = swing_angle(ph_r, m.marks)
+        for sign, ph, sw in ((1.0, ph_l, s_l), (-1.0, ph_r, s_r)):
+            leg = m.leg(sign, ph, ph_l, ph_r, gcv, sw)
             apply_hip_angle(leg, hip_x, hip_y, sign, cfg.hip_angle_x_leg_ext_gain)
             fade = support_foot_fade(ph, m.marks, cfg.foot_angle_transition_phase_len)
             leg.foot_angle_x += corr.foot_angle_cts_x + fade * corr.foot_angle_x
@@ -122,8 +130,8 @@ class GaitEngine:
                 joints = leg_abstract_to_joint(leg).as_tuple()
             positions.extend(joints)
         # arms: each uses the opposite leg's phase
-        for sign, ph in ((1.0, ph_r), (-1.0, ph_l)):
-            arm = m.arm(sign, ph, gcv)
+        for sign, ph, sw in ((1.0, ph_r, s_r), (-1.0, ph_l, s_l)):
+            arm = m.arm(sign, ph, gcv, sw)
             arm.angle_x += corr.arm_angle_x
             arm.angle_y += corr.arm_angle_y
             m.coerce_arm(arm, sign)

@@ -147,12 +147,13 @@ class MotionGenerator:
         return hx, hy
 
     def leg(self, limb_sign: float, limb_phase: float, abs_phase_left: float, abs_phase_right: float,
-            gcv: tuple[float, float, float]) -> AbstractLegPose:
-        """One leg's abstract pose: halt pose + lifting, swings, pushout, hip swing, rotation."""
+            gcv: tuple[float, float, float], swing: float | None = None) -> AbstractLegPose:
+        """One leg's abstract pose: halt pose + lifting, swings, pushout, hip swing, rotation (``swing``: the
+        precomputed swing angle S of ``limb_phase``)."""
         c, m = self.cfg, self.marks
         gx, gy, gz = gcv
         p = self.halt_leg(limb_sign)
-        s = swing_angle(limb_phase, m)
+        s = swing_angle(limb_phase, m) if swing is None else swing
         # leg lifting
         h = c.step_height + abs(gx) * c.step_height_grad_x + abs(gy) * c.step_height_grad_y
         d_ext = leg_lift(limb_phase, m, h)
@@ -172,11 +173,12 @@ class MotionGenerator:
         p.angle_z += limb_sign * abs(gz) * c.rot_v_pushout_mag_grad_z + s * gz * c.rot_swing_mag_grad_z
         return p
 
-    def arm(self, limb_sign: float, opposite_leg_phase: float, gcv: tuple[float, float, float]) -> AbstractArmPose:
+    def arm(self, limb_sign: float, opposite_leg_phase: float, gcv: tuple[float, float, float],
+            swing: float | None = None) -> AbstractArmPose:
         """Arm swing with the opposite leg's phase: angleY += -S (sagSwingMag + gX sagSwingMagGradX)."""
         c = self.cfg
         a = self.halt_arm(limb_sign)
-        s = swing_angle(opposite_leg_phase, self.marks)
+        s = swing_angle(opposite_leg_phase, self.marks) if swing is None else swing
         a.angle_y += -s * (c.arm_sag_swing_mag + gcv[0] * c.arm_sag_swing_mag_grad_x)
         return a
 
@@ -184,14 +186,30 @@ class MotionGenerator:
         """Soft pose limits (the X limits are in the outward-positive sense)."""
         c = self.cfg
         b = c.limit_buffer
-        p.angle_x = limb_sign * coerce_soft(limb_sign * p.angle_x, *c.limit_leg_angle_x, b)
-        p.angle_y = coerce_soft(p.angle_y, *c.limit_leg_angle_y, b)
-        p.foot_angle_x = limb_sign * coerce_soft(limb_sign * p.foot_angle_x, *c.limit_foot_angle_x, b)
-        p.foot_angle_y = coerce_soft(p.foot_angle_y, *c.limit_foot_angle_y, b)
-        p.extension = min(max(p.extension, 0.0), 0.9)
+        lo, hi = c.limit_leg_angle_x
+        x = limb_sign * p.angle_x
+        if not lo + b <= x <= hi - b:
+            p.angle_x = limb_sign * coerce_soft(x, lo, hi, b)
+        lo, hi = c.limit_leg_angle_y
+        if not lo + b <= p.angle_y <= hi - b:
+            p.angle_y = coerce_soft(p.angle_y, lo, hi, b)
+        lo, hi = c.limit_foot_angle_x
+        x = limb_sign * p.foot_angle_x
+        if not lo + b <= x <= hi - b:
+            p.foot_angle_x = limb_sign * coerce_soft(x, lo, hi, b)
+        lo, hi = c.limit_foot_angle_y
+        if not lo + b <= p.foot_angle_y <= hi - b:
+            p.foot_angle_y = coerce_soft(p.foot_angle_y, lo, hi, b)
+        if not 0.0 <= p.extension <= 0.9:
+            p.extension = min(max(p.extension, 0.0), 0.9)
 
     def coerce_arm(self, a: AbstractArmPose, limb_sign: float) -> None:
         c = self.cfg
         b = c.limit_buffer
-        a.angle_x = limb_sign * coerce_soft(limb_sign * a.angle_x, *c.limit_arm_angle_x, b)
-        a.angle_y = coerce_soft(a.angle_y, *c.limit_arm_angle_y, b)
+        lo, hi = c.limit_arm_angle_x
+        x = limb_sign * a.angle_x
+        if not lo + b <= x <= hi - b:
+            a.angle_x = limb_sign * coerce_soft(x, lo, hi, b)
+        lo, hi = c.limit_arm_angle_y
+        if not lo + b <= a.angle_y <= hi - b:
+            a.angle_y = coerce_soft(a.angle_y, lo, hi, b)
