@@ -235,3 +235,51 @@ def test_evaluate_cli_mujoco_end_to_end(tmp_path, capsys):
     assert res["setup"]["default"] == {"FootAngleY.P": 0.3, "FootAngleY.D": 0.1}  # mfgait.sim.DEFAULT_GAINS
     assert len(res["figures"]) == 6
     assert all(t["integral"] > 0 for t in res["trials"])
+
+
+def _foot2d_config():
+    from pathlib import Path
+
+    return Path(__file__).resolve().parents[1] / "examples" / "foot2d.toml"
+
+
+def test_evaluate_study_recommendation_with_its_config(tmp_path, capsys):
+    from mfgait.experiment.config import load_config
+    from mfgait.experiment.learn import study_options
+    from mfgait.study import Study
+
+    cfg = load_config(_foot2d_config(), use_calibration=False)
+    path = tmp_path / "foot.db"
+    st = Study.create(path, {p.name: (p.low, p.high) for p in cfg.parameters}, {"real": 10.0}, method="random",
+                      options=study_options(cfg, "random"))
+    for p, d, c in ((0.2, 0.3, 30.0), (0.45, 0.15, 21.0), (0.9, 0.9, 40.0)):
+        st.add_trial({"FootAngleY.P": p, "FootAngleY.D": d}, "real", c)
+    st.close()
+    out = tmp_path / "ev"
+    argv = ["evaluate", str(path), "--trials", "2", "--traces", "1", "--obstacle-trials", "0", "--long-duration",
+            "5", "--runner", RUNNER, "--out", str(out)]
+    assert main(argv) == 0
+    setup = json.loads((out / "evaluation.json").read_text())["setup"]
+    assert setup["optimized"] == {"FootAngleY.P": 0.45, "FootAngleY.D": 0.15}  # Random Search: its best real point
+    assert setup["default"] == {p.name: p.default for p in cfg.parameters}  # the config's parameter defaults
+    assert setup["penalty"] == {"s": cfg.cost.s, "gamma": cfg.cost.gamma, "lam": cfg.cost.lam,
+                                "theta_max": cfg.theta_max}
+    assert setup["plane"] == "sagittal" and setup["walk_forward"] == cfg.cost.walk_forward
+    res = json.loads((out / "evaluation.json").read_text())
+    nu = penalty_of(np.array([0.45, 0.15]), setup["penalty"])
+    assert res["standard"]["optimized"]["penalty"] == pytest.approx(nu)
+
+
+def test_evaluate_params_with_config_file(tmp_path, capsys):
+    out = tmp_path / "ev"
+    argv = ["evaluate", "--config", str(_foot2d_config()), "--params", "FootAngleY.P=0.5", "FootAngleY.D=0.2",
+            "--trials", "1", "--traces", "0", "--obstacle-trials", "0", "--runner", RUNNER, "--out", str(out)]
+    assert main(argv) == 0
+    from mfgait.experiment.config import load_config
+
+    cfg = load_config(_foot2d_config(), use_calibration=False)
+    res = json.loads((out / "evaluation.json").read_text())
+    assert res["setup"]["default"] == {p.name: p.default for p in cfg.parameters}
+    assert res["setup"]["penalty"]["theta_max"] == cfg.theta_max
+    assert res["setup"]["penalty"]["s"] == cfg.cost.s
+    assert set(res["figures"]) == {"costs"}  # --traces 0: no time plots

@@ -196,11 +196,14 @@ def test_report_on_tiny_studies(tmp_path, n_sim, n_real, capsys):
         st.add_trial({NAMES[0]: 0.1 * i, NAMES[1]: 0.5}, "sim", 3.0)
     for i in range(n_real):
         st.add_trial({NAMES[0]: 0.2, NAMES[1]: 0.1 * i}, "real", 4.0)
+    st.ask({NAMES[0]: 0.7, NAMES[1]: 0.7}, "real")  # in progress: asked, not told
     st.close()
     out = tmp_path / "rep"
     assert main(["report", str(path), "--out", str(out), "--resolution", "8"]) == 0
     text = capsys.readouterr().out
     assert "mostly empty" in text
+    assert "<td>running</td>" in (out / "index.html").read_text()
+    assert json.loads((out / "summary.json").read_text())["per_source"]["real"]["running"] == 1
     for f in ("kld.png", "evaluations.png", "costs.png", "penalty.png", "index.html"):
         assert (out / f).stat().st_size > 0
     assert cumulative_counts(load_study_data(path).trials)["total"].size == n_sim + n_real

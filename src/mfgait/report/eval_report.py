@@ -158,11 +158,12 @@ def write_results(out: Path, setup: EvalSetup, traces: list[EvalTrace]) -> dict[
     stats = {g: group_stats(v) for g, v in _paired(traces, "standard").items()}
     figs["costs"] = EF.fig_costs(out / "eval_costs.png", stats, f"{setup.plane} cost")
     shown = _paired(traces, "standard", setup.traces)
-    figs["deviations"] = EF.fig_deviations(
-        out / "eval_deviations.png", shown, angle, f"Fused {angle} deviation over time ({setup.world} world)")
+    if shown["optimized"] or shown["default"]:
+        figs["deviations"] = EF.fig_deviations(
+            out / "eval_deviations.png", shown, angle, f"Fused {angle} deviation over time ({setup.world} world)")
+        figs["mean_abs"] = EF.fig_mean_abs(out / "eval_mean_abs.png", shown, angle)
     if shown["optimized"] and shown["default"]:
         figs["phase"] = EF.fig_phase(out / "eval_phase.png", {g: v[0] for g, v in shown.items()}, angle)
-    figs["mean_abs"] = EF.fig_mean_abs(out / "eval_mean_abs.png", shown, angle)
     long = _paired(traces, "long")
     if long["optimized"] or long["default"]:
         figs["long"] = EF.fig_deviations(
