@@ -20,7 +20,7 @@ One :class:`EntropySearch` object is built per proposal from a fitted :class:`Mu
 from __future__ import annotations
 
 import numpy as np
-from scipy.special import log_ndtr, logsumexp, ndtri
+from scipy.special import log_ndtr, ndtri
 
 from mfgait.bo.gp import MultiFidelityGP
 from mfgait.bo.pmin import JointMin, joint_min
@@ -167,46 +167,48 @@ class EntropySearch:
         var = np.maximum(var, gp.noise_var(dc) + 1e-12 * prior_var + 1e-300)
         return (prior_cross / np.sqrt(var)).T
 
-    def dH_from_innovation(self, L: np.ndarray, chunk: int = 256) -> np.ndarray:
+    def dH_from_innovation(self, L: np.ndarray, chunk: int = 128) -> np.ndarray:
         """Expected entropy reduction ``H - E_w[H(p_min | y)]`` for innovations L (C, N).
 
-        ``method="fixed_sites"`` (default) re-evaluates the EP ``log Z_k`` in closed form at the
-        updated belief ``N(mu + L w, Sigma - L L^T)`` with the EP sites held fixed (exact in w for
-        fixed sites; rank-one update of ``B_k = I + R_k^T Sigma R_k``):
-        with ``lam = L.r_k``, ``rho = L.A_k b_k``, ``kap = L^T A_k L``, ``t = w - lam``,
-        ``log Z_k' = log Z_k + w lam - 1/2 [lam^2 + 2 t rho + t^2 kap + (rho + t kap)^2/(1 - kap)
-        + log(1 - kap)]``. ``method="taylor"`` is the reference second-order expansion in the EP
-        derivatives (see the module docstring); both agree to second order in L.
+        With ``a_k = g_k . L`` (g = dlogZ/dmu) and ``kap_k = L^T A_k L`` (A_k = -d2logZ/dmu2):
+
+        - ``method="fixed_sites"`` (default): the EP ``log Z_k`` re-evaluated in closed form at the
+          updated belief ``N(mu + L w, Sigma - L L^T)`` with the EP sites held fixed (a rank-one update
+          of ``B_k = I + R_k^T Sigma R_k``), which simplifies to
+          ``log Z_k' = log Z_k - 1/2 log(1 - kap) + (a w - a^2/2 - kap w^2/2) / (1 - kap)``;
+        - ``method="taylor"``: the reference second-order expansion in the EP derivatives,
+          ``log Z_k + a w - a^2/2 + kap/2 - kap w^2/2``.
+
+        Both agree to second order in L; the closed form is the more accurate against exact re-runs.
+        Each is renormalized over k per quantile w, and the entropies are averaged over w.
         """
         L = np.atleast_2d(L)
         C, N = L.shape
         out = np.empty(C)
         W = self.W[None, :, None]
+        W2 = W * W
         logZ, g = self.ep.logZ, self.ep.dlogZdMu
-        r = self.ep.r if self.ep.r is not None else np.zeros_like(g)
-        Ab = r - g
+        lmb = self.lmb
         for s in range(0, C, chunk):
             Lc = L[s : s + chunk]
+            a = Lc @ g.T  # (c, k)
             # L^T A_k L = -L^T H_k L, via one (c, N) x (N, N*N) product
             kap = -np.einsum("ckj,cj->ck", (Lc @ self._Hmat).reshape(-1, N, N), Lc)
             if self.method == "taylor":
-                a = Lc @ g.T
-                base = logZ[None, :] + 0.5 * kap - 0.5 * a * a
-                lp = base[:, None, :] + a[:, None, :] * W - 0.5 * kap[:, None, :] * W * W
+                c0 = logZ[None, :] - 0.5 * a * a + 0.5 * kap
+                c1, c2 = a, -0.5 * kap
             else:
-                lam = (Lc @ r.T)[:, None, :]
-                rho = (Lc @ Ab.T)[:, None, :]
-                kap = np.clip(kap, 0.0, 1.0 - 1e-12)[:, None, :]
-                t = W - lam
-                lp = (
-                    logZ[None, None, :]
-                    + W * lam
-                    - 0.5
-                    * (lam * lam + 2.0 * t * rho + t * t * kap + (rho + t * kap) ** 2 / (1.0 - kap) + np.log1p(-kap))
-                )
-            lp = np.maximum(lp, -500.0)
-            lp = lp - logsumexp(lp, axis=2, keepdims=True)
-            Hn = entropy(lp, self.lmb[None, None, :])  # (c, T)
+                kap = np.clip(kap, 0.0, 1.0 - 1e-12)
+                inv = 1.0 / (1.0 - kap)
+                c0 = logZ[None, :] - 0.5 * np.log1p(-kap) - 0.5 * a * a * inv
+                c1, c2 = a * inv, -0.5 * kap * inv
+            lp = c0[:, None, :] + W * c1[:, None, :] + W2 * c2[:, None, :]  # (c, T, k)
+            np.maximum(lp, -500.0, out=lp)
+            m = lp.max(axis=2, keepdims=True)
+            e = np.exp(lp - m)
+            S = e.sum(axis=2)
+            # H_new = -sum p (log p + lmb) with log p = lp - m - log S
+            Hn = np.log(S) + m[:, :, 0] - np.einsum("ctk,ctk->ct", e, lp + lmb) / S
             out[s : s + chunk] = self.H - Hn.mean(axis=1)
         return out
 

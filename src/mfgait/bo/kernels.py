@@ -41,9 +41,11 @@ class StationaryKernel:
 
     def sqdist(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
         """Scaled squared distances r2 (n_a, n_b), clipped at 0 against round-off."""
+        same = B is A
         A = _as_2d(A, self.dim) / self.lengthscales
-        B = _as_2d(B, self.dim) / self.lengthscales
-        if A.shape[0] * B.shape[0] * A.shape[1] <= 4_000_000:  # exact differences (duplicates give exactly 0)
+        B = A if same else _as_2d(B, self.dim) / self.lengthscales
+        # exact differences for Gram matrices and small blocks (duplicates give exactly 0), else BLAS
+        if (same and A.shape[0] ** 2 * A.shape[1] <= 8_000_000) or A.shape[0] * B.shape[0] <= 2_000:
             diff = A[:, None, :] - B[None, :, :]
             return np.einsum("ijk,ijk->ij", diff, diff)
         r2 = (A * A).sum(1)[:, None] + (B * B).sum(1)[None, :] - 2.0 * A @ B.T
