@@ -264,3 +264,21 @@ def test_mujoco_sim_and_proxy_end_to_end(tmp_path):
     real_log = proxy_runner.run(A, trial_seed(1, REAL_STREAM, 1), trial, log_joints=False).log
     assert trials[1].value == pytest.approx(log_integral(real_log, "sagittal") + nu0, rel=1e-9)
     assert trials[1].value != trials[0].value
+
+
+def test_resuming_with_another_cost_setup_is_refused_and_model_is_kept(tmp_path):
+    cfg = make_cfg(tmp_path, max_iter=1)
+    study, _ = open_study(cfg, tmp_path / "s.db", "mfes")
+    study.enqueue({"FootAngleY.P": 1.0, "FootAngleY.D": 1.0}, "real")
+    study.close()
+    changed = make_cfg(tmp_path, max_iter=1)
+    changed.cost.psi_j = 3.0
+    with pytest.raises(ConfigError, match=r"\[cost\] psi_j = 25.0.*now has 3.0"):
+        open_study(changed, tmp_path / "s.db", "mfes")
+    # a config whose prior means changed since (e.g. a new calibration): J_max still uses the stored model
+    recal = make_cfg(tmp_path, max_iter=1)
+    recal.model.mu_sim = 1000.0
+    out = io.StringIO()
+    learn(recal, tmp_path / "s.db", "mfes", out=out, real=ScriptedBackend([RealResult("fall")]))
+    assert "keeps the GP model it was created with" in out.getvalue()
+    assert Study.load(tmp_path / "s.db").trials[0].value == pytest.approx(30.0 - 10.0 + 25.0)

@@ -9,6 +9,7 @@ is re-run with the same seeds; the operator is asked again), so no evaluation is
 
 from __future__ import annotations
 
+import copy
 import math
 import sys
 import time
@@ -86,6 +87,11 @@ def open_study(cfg: ExperimentConfig, path: Path, method: str) -> tuple[Study, b
             study.close()
             raise ConfigError(f"{path}: this study uses method {study.method!r}, not {method!r}; use --study "
                               "to choose another file")
+        diff = _cost_setup_difference(cfg, study.options.get("config") or {})
+        if diff is not None:
+            study.close()
+            raise ConfigError(f"{path}: the study was made with {diff[0]} = {diff[1]!r}, but {cfg.path} now has "
+                              f"{diff[2]!r}; costs would not be comparable. Use --study to start another study")
         return study, False
     path.parent.mkdir(parents=True, exist_ok=True)
     sources = {"real": cfg.costs["real"]} if method == "random" else dict(cfg.costs)
@@ -101,6 +107,34 @@ def open_study(cfg: ExperimentConfig, path: Path, method: str) -> tuple[Study, b
         name=cfg.name,
     )
     return study, True
+
+
+_COST_SETUP = (("plane",), ("fixed_gains",), ("sim", "trials"), ("sim", "average"), ("cost", "s"),
+               ("cost", "gamma"), ("cost", "lam"), ("cost", "theta_max"), ("cost", "psi_j"),
+               ("cost", "walk_in_place"), ("cost", "walk_forward"))
+
+
+def _cost_setup_difference(cfg: ExperimentConfig, stored: dict) -> tuple[str, Any, Any] | None:
+    """The first setting that defines the cost and differs between a stored config and ``cfg``."""
+    now = cfg.to_dict()
+    for keys in _COST_SETUP:
+        a, b = stored, now
+        for k in keys:
+            a = a.get(k) if isinstance(a, dict) else None
+            b = b.get(k) if isinstance(b, dict) else None
+        if a is not None and a != b:
+            name = ".".join(keys).replace("cost.lam", "cost.lambda")
+            return f"[{name.replace('.', '] ', 1)}" if "." in name else name, a, b
+    return None
+
+
+def with_study_model(cfg: ExperimentConfig, study: Study) -> ExperimentConfig:
+    """A copy of ``cfg`` whose prior means are the study's stored ones (J_max, 5.11, must use the model the
+    study was created with, even if a calibration file appeared since)."""
+    out = copy.deepcopy(cfg)
+    out.model.mu_sim = float(study.model.mean_sim)
+    out.model.mu_eps = float(study.model.mean_err)
+    return out
 
 
 @dataclass
@@ -368,6 +402,10 @@ def learn(
     method = method or cfg.method
     path = Path(study_path) if study_path is not None else default_study_path(cfg, method)
     study, new = open_study(cfg, path, method)
+    note = None
+    if not new and study.model.to_dict() != cfg.model_spec().to_dict():
+        note = "note: the study keeps the GP model it was created with (the config's [model] now differs)"
+    cfg = with_study_model(cfg, study)
     own_sim = sim is None and "sim" in study.sources
     if own_sim:
         sim = make_sim_batch(cfg, workers)
@@ -376,6 +414,8 @@ def learn(
     learner = Learner(cfg, study, sim, real, out)
     try:
         learner.header(new)
+        if note:
+            learner.say(note)
         return learner.run()
     finally:
         if own_sim and sim is not None:
