@@ -334,8 +334,10 @@ class Learner:
             rtxt = "-"
         max_real = self.study.stop.max_real
         real = f"{self.n_real()}/{max_real if max_real is not None else '-'}"
+        ask = t.info.get("seconds_propose")
+        timing = f"{seconds:.1f} s" + (f", ask {ask:.1f} s" if isinstance(ask, int | float) else "")
         self.say(f"{t.number:3d}  {t.source:<6}  {params:<30}  {cost}  {kld:<15} {real:>5}  {rtxt}"
-                 f"  ({seconds:.1f} s){'  ' + note if note else ''}")
+                 f"  ({timing}){'  ' + note if note else ''}")
 
     def summary(self, aborted: bool, seconds: float, evaluated: int) -> LearnSummary:
         s = self.study
