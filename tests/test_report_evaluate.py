@@ -97,8 +97,15 @@ def test_derivative_and_integral_formulas():
     t = np.linspace(0, 2, 2001)
     d = smoothed_derivative(t, np.sin(3 * t), window=1)
     np.testing.assert_allclose(d[1:-1], 3 * np.cos(3 * t[1:-1]), atol=1e-4)
-    d5 = smoothed_derivative(t, np.sin(3 * t), window=5)
-    np.testing.assert_allclose(d5[10:-10], 3 * np.cos(3 * t[10:-10]), atol=1e-3)
+    d15 = smoothed_derivative(t, np.sin(3 * t), window=15)
+    np.testing.assert_allclose(d15[1:-1], 3 * np.cos(3 * t[1:-1]), atol=1e-4)  # one-sided at the ends
+    # at 100 Hz the smoothing removes most of the derivative of white sensor noise and keeps the signal's
+    t = np.arange(0, 4, 0.01)
+    rng = np.random.default_rng(0)
+    noisy = np.sin(3 * t) + 0.004 * rng.standard_normal(t.size)
+    err_raw = np.std(smoothed_derivative(t, noisy, window=1)[5:-5] - 3 * np.cos(3 * t[5:-5]))
+    err_s = np.std(smoothed_derivative(t, noisy, window=15)[5:-5] - 3 * np.cos(3 * t[5:-5]))
+    assert err_s < 0.25 * err_raw
 
 
 def test_trace_from_log_uses_expected_minus_measured_and_e_p():

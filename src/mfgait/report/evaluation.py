@@ -52,18 +52,18 @@ class EvalTrace:
         return d
 
 
-def smoothed_derivative(t: np.ndarray, x: np.ndarray, window: int = 9) -> np.ndarray:
-    """dx/dt by central differences (``np.gradient``) of x smoothed by a centred moving mean of ``window``
-    samples (window 1: no smoothing). The smoothing keeps sensor noise from hiding the phase-plot arches."""
+def smoothed_derivative(t: np.ndarray, x: np.ndarray, window: int = 15) -> np.ndarray:
+    """dx/dt by central differences (``np.gradient``) of x smoothed by a Savitzky-Golay filter (cubic, ``window``
+    samples; window < 5: no smoothing). At 100 Hz the default spans 0.15 s, well below a gait step, and keeps
+    the IMU noise from hiding the arches of the phase plot."""
+    from scipy.signal import savgol_filter
+
     t = np.asarray(t, dtype=float)
     x = np.asarray(x, dtype=float)
     if len(x) < 2:
         return np.zeros_like(x)
-    if window > 1 and len(x) >= window:
-        k = np.ones(window) / window
-        pad = window // 2
-        xp = np.pad(x, (pad, window - 1 - pad), mode="edge")
-        x = np.convolve(xp, k, mode="valid")
+    if window >= 5 and len(x) >= window:
+        x = savgol_filter(x, window | 1, 3, mode="interp")
     return np.gradient(x, t)
 
 
@@ -84,7 +84,7 @@ def trace_from_log(
     plane: str,
     penalty: float,
     integral: float | None = None,
-    window: int = 9,
+    window: int = 15,
 ) -> EvalTrace:
     """Reduce a TrialLog to an :class:`EvalTrace` for ``plane`` ("sagittal": pitch, "lateral": roll)."""
     if plane not in PLANE_ANGLE:
