@@ -142,3 +142,40 @@ def test_replace_section_keeps_the_rest(tmp_path):
     assert "peer table v1" not in t2 and "peer table v2" in t2
     assert t2.startswith("# Results\n\nmfgait part A\n") and t2.endswith("## later mfgait part B\n")
     assert t2.count(BEGIN) == 1
+
+
+def test_merge_prefers_successful_runs_and_unions_settings():
+    from benchmarks.peers.compare import merge
+
+    a = {"runs": [{"problem": "p", "method": "mfes", "seed": 0, "error": "boom", "trace": []},
+                  {"problem": "p", "method": "es", "seed": 0, "trace": [1]}],
+         "problems": ["p"], "methods": ["mfes", "es"], "seeds": [0], "budgets": {"p": 20.0},
+         "commands": ["c1"], "started": "2026-12-14 01:00:00 UTC", "finished": "2026-12-14 01:10:00 UTC"}
+    b = {"runs": [{"problem": "p", "method": "mfes", "seed": 0, "trace": [2]},
+                  {"problem": "q", "method": "emukit-miso-es", "seed": 1, "trace": [3]}],
+         "problems": ["q"], "methods": ["emukit-miso-es"], "seeds": [1], "budgets": {"q": 30.0},
+         "commands": ["c2"], "started": "2026-12-14 00:50:00 UTC", "finished": "2026-12-14 01:20:00 UTC",
+         "speed": [{"method": "mfes", "median_seconds": 1.0}]}
+    m = merge(a, b)
+    runs = {(r["problem"], r["method"], r["seed"]): r for r in m["runs"]}
+    assert len(runs) == 3 and runs[("p", "mfes", 0)]["trace"] == [2] and "error" not in runs[("p", "mfes", 0)]
+    assert m["problems"] == ["p", "q"] and m["seeds"] == [0, 1] and m["budgets"] == {"p": 20.0, "q": 30.0}
+    assert m["commands"] == ["c1", "c2"] and m["speed"][0]["method"] == "mfes"
+    assert m["started"].startswith("2026-12-14 00:50") and m["finished"].startswith("2026-12-14 01:20")
+    # a crashed run never replaces a successful one
+    m2 = merge(m, {"runs": [{"problem": "p", "method": "es", "seed": 0, "error": "x", "trace": []}]})
+    assert {(r["method"], bool(r.get("error"))) for r in m2["runs"] if r["problem"] == "p"} == {
+        ("mfes", False), ("es", False)}
+
+
+def test_speed_verdict_ratios():
+    from benchmarks.peers.report import speed_verdict
+
+    rows = [{"method": "mfes", "median_seconds": 0.5, "median_cpu_seconds": 0.4},
+            {"method": "emukit-miso-es", "median_seconds": 20.0, "median_cpu_seconds": 8.0},
+            {"method": "botorch-mf-mes", "median_seconds": 2.0, "median_cpu_seconds": 2.0}]
+    text = "\n".join(speed_verdict(rows))
+    assert "`emukit-miso-es` / `mfes`: **40.0x** wall, 20.0x CPU" in text and "met)" in text
+    assert "`botorch-mf-mes` / `mfes`: **4.0x** wall, 5.0x CPU" in text
+    rows[1]["median_seconds"] = 4.0
+    assert "NOT met" in "\n".join(speed_verdict(rows))

@@ -103,6 +103,7 @@ class _BotorchMF:
             "seconds": fit_sw.wall + acq_sw.wall,
             "cpu_s": fit_sw.cpu + acq_sw.cpu,
             "rec_s": rec_sw.wall,
+            "rec_cpu_s": rec_sw.cpu,
             "acq_value": float(value.detach().reshape(-1)[0]),
         }
         return PeerProposal(x=from_unit(x_new[:d], bounds), source=source, rec_x=from_unit(rec_u, bounds), info=info)

@@ -27,6 +27,7 @@ import platform
 import subprocess
 import sys
 import time
+import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
@@ -118,13 +119,19 @@ def run_task(problem_name: str, seed: int, methods: list[str], budget: float, in
     runs = []
     for m in methods:
         t0 = time.perf_counter()
-        if m in MFGAIT_METHODS:
-            run = _mfgait_run(problem, m, seed, budget, wd, init_real, init_sim, problem_name.replace("@", "_"))
-            run["uses_sim"] = m in SIM_METHODS
-        else:
-            design = initial_design(problem, seed, init_real, init_sim)
-            run = run_peer(problem, make_peer(m, settings), seed, budget, design)
-            run["uses_sim"] = True
+        try:
+            if m in MFGAIT_METHODS:
+                run = _mfgait_run(problem, m, seed, budget, wd, init_real, init_sim, problem_name.replace("@", "_"))
+                run["uses_sim"] = m in SIM_METHODS
+            else:
+                design = initial_design(problem, seed, init_real, init_sim)
+                run = run_peer(problem, make_peer(m, settings), seed, budget, design)
+                run["uses_sim"] = True
+                run["settings"] = settings[m]
+        except Exception as exc:  # a crash of one method is a result to report, not a reason to stop the others
+            run = {"trace": [], "error": f"{type(exc).__name__}: {exc}",
+                   "traceback": traceback.format_exc(limit=-6)}
+            print(f"  {problem_name} {m} seed {seed}: FAILED {run['error']}", file=sys.stderr, flush=True)
         run.update(problem=problem_name, method=m, seed=int(seed), wall_seconds=time.perf_counter() - t0)
         run.pop("db", None)
         last = run["trace"][-1] if run["trace"] else {}
@@ -136,44 +143,63 @@ def run_task(problem_name: str, seed: int, methods: list[str], budget: float, in
 
 # --------------------------------------------------------------------------------------- speed row
 def speed_row(methods: list[str], settings: dict, d: int, n: int, repeats: int, threads: int) -> list[dict]:
-    """Seconds per proposal at ``n`` observations in ``d`` dimensions on mfgait's speed data, per method.
+    """Seconds per proposal at ``n`` observations in ``d`` dimensions, the same history for every method.
 
-    mfgait: ``mfgait.bench.speed.time_ask`` (a Study ``ask()``: proposal + stored recommendation).
-    Peers: ``propose`` on the same kind of history (uniform points, sources alternating, mfgait's
-    ``smooth_function``), fit included; the recommendation part is timed separately.
+    The history is that of ``mfgait bench --speed`` (``mfgait.bench.speed``): ``n`` uniform points from
+    ``default_rng([0, d, n])``, sources alternating sim/real, values of its ``smooth_function``, costs sim 1
+    and real 3. mfgait: ``propose`` then ``recommend`` with the speed benchmark's model (RQ, lengthscales
+    0.25, std_sim 1, std_err 0.5, noises 0.01 / 0.05; 50 representer points by default); peers: their
+    ``propose`` (hyperparameter fit + acquisition) whose recommendation part is timed separately. Each
+    call is timed in wall and CPU seconds (CPU time is less disturbed by other users of the machine).
     """
     import numpy as np
 
     limit_threads(threads)
-    from mfgait.bench.speed import smooth_function, time_ask
+    from benchmarks.peers.common import Stopwatch
 
+    from mfgait.bench.speed import smooth_function
+    from mfgait.bo import ModelSpec, propose, recommend
+
+    rng0 = np.random.default_rng([0, d, n])
+    X = rng0.random((n, d))
+    src = ["real" if i % 2 else "sim" for i in range(n)]
+    delta = np.array([1 if s == "real" else 0 for s in src])
+    y = np.array([float(smooth_function(X[i], s)[0]) for i, s in enumerate(src)])
+    bounds = np.array([[0.0, 1.0]] * d)
+    costs = {"sim": 1.0, "real": 3.0}
     rows = []
     for m in methods:
+        tot, cpu, prop, fit, acq, rec = [], [], [], [], [], []
         if m in MFGAIT_METHODS:
-            r = time_ask(d, n, m, repeats)
-            rows.append({"method": m, "d": d, "n": n, "repeats": repeats,
-                         "median_seconds": r["median_ask_seconds"],
-                         "median_propose_seconds": r.get("median_propose_seconds"),
-                         "median_recommend_seconds": r.get("median_recommend_seconds")})
-        else:
-            rng = np.random.default_rng([0, d, n])
-            X = rng.random((n, d))
-            src = ["real" if i % 2 else "sim" for i in range(n)]
-            delta = np.array([1 if s == "real" else 0 for s in src])
-            y = np.array([float(smooth_function(X[i], s)[0]) for i, s in enumerate(src)])
-            peer = make_peer(m, settings)
-            tot, fit, acq, rec = [], [], [], []
+            spec = ModelSpec(kernel="rq", lengthscales=[0.25] * d, alpha=0.25, std_sim=1.0, std_err=0.5,
+                             noise_sim=0.01, noise_real=0.05)
             for k in range(repeats):
-                p = peer.propose(np.array([[0.0, 1.0]] * d), {"sim": 1.0, "real": 3.0}, X, delta, y, seed=k)
+                with Stopwatch() as sp:
+                    propose(m, bounds, costs, spec, X, delta, y, np.random.default_rng([0, n, k]))
+                with Stopwatch() as sr:
+                    recommend(bounds, spec, X, delta, y, np.random.default_rng([0, n, k, 1]))
+                tot.append(sp.wall + sr.wall)
+                cpu.append(sp.cpu + sr.cpu)
+                prop.append(sp.wall)
+                rec.append(sr.wall)
+        else:
+            peer = make_peer(m, settings)
+            for k in range(repeats):
+                p = peer.propose(bounds, costs, X, delta, y, seed=k)
                 tot.append(p.info["seconds"] + p.info["rec_s"])
+                cpu.append(p.info["cpu_s"] + p.info.get("rec_cpu_s", 0.0))
+                prop.append(p.info["seconds"])
                 fit.append(p.info["fit_s"])
                 acq.append(p.info["acq_s"])
                 rec.append(p.info["rec_s"])
-            rows.append({"method": m, "d": d, "n": n, "repeats": repeats,
-                         "median_seconds": float(np.median(tot)),
-                         "median_propose_seconds": float(np.median(np.add(fit, acq))),
-                         "median_fit_seconds": float(np.median(fit)), "median_acq_seconds": float(np.median(acq)),
-                         "median_recommend_seconds": float(np.median(rec))})
+
+        def med(v: list[float]) -> float | None:
+            return float(np.median(v)) if v else None
+
+        rows.append({"method": m, "d": d, "n": n, "repeats": repeats, "median_seconds": med(tot),
+                     "median_cpu_seconds": med(cpu), "median_propose_seconds": med(prop),
+                     "median_fit_seconds": med(fit), "median_acq_seconds": med(acq),
+                     "median_recommend_seconds": med(rec), "seconds": tot})
         print(f"  speed {m} d={d} n={n}: {rows[-1]['median_seconds']:.2f} s", file=sys.stderr, flush=True)
     return rows
 
@@ -228,9 +254,59 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speed", action="store_true", help="also time one proposal at n=150 in 4-D for every method")
     p.add_argument("--speed-methods", default="mfes,emukit-miso-es,botorch-mf-mes,botorch-mf-kg")
     p.add_argument("--speed-repeats", type=int, default=3)
+    p.add_argument("--speed-kg-repeats", type=int, default=1)
+    p.add_argument("--speed-only", action="store_true", help="only the speed row (added to --out with --resume)")
     p.add_argument("--report-only", action="store_true", help="only rewrite the results section from --out")
+    p.add_argument("--merge", nargs="*", default=[], metavar="JSON",
+                   help="with --report-only: fold the runs of these JSON files into --out first")
     p.add_argument("--workdir", type=Path, default=None, help="study databases of mfgait's runs (default /tmp)")
     return p
+
+
+def merge(a: dict, b: dict) -> dict:
+    """``a`` with the runs, speed rows and settings of ``b`` folded in (``b`` wins on the same run)."""
+    out = dict(a)
+    key = lambda r: (r["problem"], r["method"], r["seed"])  # noqa: E731
+    runs = {key(r): r for r in a.get("runs", [])}
+    for r in b.get("runs", []):
+        if not r.get("error") or key(r) not in runs:
+            runs[key(r)] = r
+    out["runs"] = list(runs.values())
+    out["commands"] = list(dict.fromkeys(a.get("commands", []) + b.get("commands", [])))
+    for k in ("problems", "methods"):
+        out[k] = list(dict.fromkeys(a.get(k, []) + b.get(k, [])))
+    out["seeds"] = sorted(set(a.get("seeds", [])) | set(b.get("seeds", [])))
+    out["budgets"] = {**a.get("budgets", {}), **b.get("budgets", {})}
+    out["peer_settings"] = {**a.get("peer_settings", {}), **b.get("peer_settings", {})}
+    if b.get("speed"):
+        have = {r["method"] for r in b["speed"]}
+        out["speed"] = [r for r in a.get("speed", []) if r["method"] not in have] + b["speed"]
+        out["speed_settings"] = b.get("speed_settings", a.get("speed_settings"))
+    for k in ("hardware", "protocol", "mfgait_code", "started", "finished", "hardware_end"):
+        if k not in out and k in b:
+            out[k] = b[k]
+    if b.get("finished", "") > out.get("finished", ""):
+        out["finished"] = b["finished"]
+    if b.get("started") and b["started"] < out.get("started", "~"):
+        out["started"] = b["started"]
+    codes = [c for c in (a.get("mfgait_code"), b.get("mfgait_code")) if c]
+    if len(codes) == 2 and codes[0] != codes[1]:
+        out["mfgait_code_all"] = a.get("mfgait_code_all", [codes[0]]) + [codes[1]]
+    return out
+
+
+def _code_version() -> dict:
+    """The git commit of the tree and the files under src/mfgait changed since (the code that ran)."""
+    root = Path(__file__).resolve().parents[2]
+
+    def git(*a: str) -> str:
+        try:
+            return subprocess.run(["git", *a], cwd=root, capture_output=True, text=True, timeout=20).stdout.strip()
+        except (OSError, subprocess.SubprocessError):
+            return ""
+
+    changed = [ln for ln in git("status", "--porcelain", "--", "src/mfgait", "benchmarks/peers").splitlines() if ln]
+    return {"commit": git("rev-parse", "--short", "HEAD"), "uncommitted": changed}
 
 
 def _save(path: Path, data: dict) -> None:
@@ -245,7 +321,11 @@ def main(argv: list[str] | None = None) -> int:
     from benchmarks.peers.report import write_results
 
     if args.report_only:
-        data = json.loads(args.out.read_text())
+        data = json.loads(args.out.read_text()) if args.out.exists() else {"runs": []}
+        for other in args.merge:
+            data = merge(data, json.loads(Path(other).read_text()))
+        if args.merge:
+            _save(args.out, data)
         write_results(data, args.results)
         print(f"rewrote the peer section of {args.results}", file=sys.stderr)
         return 0
@@ -266,6 +346,7 @@ def main(argv: list[str] | None = None) -> int:
     data = {"runs": []}
     if args.resume and args.out.exists():
         data = json.loads(args.out.read_text())
+        data["runs"] = [r for r in data["runs"] if not r.get("error")]  # crashed runs are tried again
     commands = data.get("commands", [])
     commands.append("python -m benchmarks.peers.compare " + " ".join(argv if argv is not None else sys.argv[1:]))
     data.update({
@@ -282,8 +363,8 @@ def main(argv: list[str] | None = None) -> int:
     })
     done = {(r["problem"], r["method"], r["seed"]) for r in data["runs"]}
     tasks = []
-    for seed in range(args.seeds):
-        for prob in problems:
+    for prob in problems:  # problem-major: an interrupted run has complete problems
+        for seed in range(args.seeds):
             todo = [m for m in methods if (prob, m, seed) not in done]
             if todo:
                 tasks.append((prob, seed, todo))
@@ -294,6 +375,12 @@ def main(argv: list[str] | None = None) -> int:
         data["finished"] = time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime())
         _save(args.out, data)
 
+    if args.speed_only:
+        tasks = []
+    import mfgait.bench.runner  # noqa: F401  (loaded before the workers fork: one version of the code for all)
+    import mfgait.bo  # noqa: F401
+
+    data["mfgait_code"] = _code_version()
     if args.jobs <= 1:
         for prob, seed, todo in tasks:
             collect(run_task(prob, seed, todo, budgets[prob], args.init_real, args.init_sim, settings,
@@ -305,9 +392,15 @@ def main(argv: list[str] | None = None) -> int:
             for f in as_completed(futs):
                 collect(f.result())
 
-    if args.speed:
+    if args.speed or args.speed_only:
         smethods = [s for s in args.speed_methods.split(",") if s]
-        data["speed"] = speed_row(smethods, settings, 4, 150, args.speed_repeats, args.threads)
+        ssettings = {**settings, "emukit-miso-es": {**settings["emukit-miso-es"], "num_anchor_samples": 1000}}
+        data["speed_settings"] = ssettings
+        data["speed"] = []
+        for m in smethods:  # emukit at its default 1000 anchors here; KG, the slowest, timed fewer times
+            reps = args.speed_kg_repeats if m == "botorch-mf-kg" else args.speed_repeats
+            data["speed"] += speed_row([m], ssettings, 4, 150, reps, args.threads)
+            _save(args.out, data)
         _save(args.out, data)
     data["hardware_end"] = {"loadavg": hardware()["loadavg"]}
     _save(args.out, data)

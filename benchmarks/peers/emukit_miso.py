@@ -123,6 +123,7 @@ class EmukitMisoES:
             "seconds": fit_sw.wall + acq_sw.wall,
             "cpu_s": fit_sw.cpu + acq_sw.cpu,
             "rec_s": rec_sw.wall,
+            "rec_cpu_s": rec_sw.cpu,
             "acq_value": float(np.asarray(acq_value).reshape(-1)[0]),
             "rho": float(np.asarray(model.gpy_model.kern.scale).reshape(-1)[0]),
         }

@@ -52,13 +52,15 @@ def summarize_problem(runs: list[dict], methods: list[str], budgets: list[float]
     from mfgait.bench.runner import summarize
 
     present = [m for m in methods if any(r["method"] == m for r in runs)]
-    out = summarize(runs, present, budgets)
+    ok = [r for r in runs if not r.get("error")]
+    out = summarize(ok, present, budgets)
     for m in present:
-        mr = [r for r in runs if r["method"] == m]
+        mr = [r for r in ok if r["method"] == m]
         prop = [t for r in mr for t in proposal_times(r)[0]]
         ask = [t for r in mr for t in proposal_times(r)[1]]
         out[m]["_timing"] = {
             "n_seeds": len(mr),
+            "n_failed": sum(1 for r in runs if r["method"] == m and r.get("error")),
             "sec_per_proposal": float(np.median(prop)) if prop else math.nan,
             "sec_per_ask": float(np.median(ask)) if ask else math.nan,
             "n_proposals": len(prop),
@@ -85,7 +87,8 @@ def problem_table(summary: dict, budgets: list[float]) -> str:
             + [f"real evals @ {budgets[-1]:g}", "s / proposal", "s / ask incl. rec."])
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for method, s in summary.items():
-        cells = [f"`{method}`", str(s["_timing"]["n_seeds"])]
+        failed = s["_timing"].get("n_failed", 0)
+        cells = [f"`{method}`", str(s["_timing"]["n_seeds"]) + (f" (+{failed} crashed)" if failed else "")]
         for b in budgets:
             e = s[f"{b:g}"]
             cells.append("n/a" if "median" not in e else f"{_fmt(e['median'])} [{_fmt(e['q25'])}, {_fmt(e['q75'])}]")
@@ -116,13 +119,35 @@ def verdict(summary: dict, budgets: list[float], ours: str = "mfes") -> list[str
 
 
 def speed_table(rows: list[dict]) -> str:
-    lines = ["| method | d | n | s / ask (median) | propose | of it: fit | of it: acquisition | recommendation |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = ["| method | d | n | repeats | s / proposal + rec. (median) | CPU s | proposal | of it: fit "
+             "| of it: acquisition | recommendation |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| `{r['method']}` | {r['d']} | {r['n']} | {_fmt(r['median_seconds'])} | "
+        lines.append(f"| `{r['method']}` | {r['d']} | {r['n']} | {r['repeats']} | {_fmt(r['median_seconds'])} | "
+                     f"{_fmt(r.get('median_cpu_seconds'))} | "
                      f"{_fmt(r.get('median_propose_seconds'))} | {_fmt(r.get('median_fit_seconds'))} | "
                      f"{_fmt(r.get('median_acq_seconds'))} | {_fmt(r.get('median_recommend_seconds'))} |")
     return "\n".join(lines)
+
+
+def speed_verdict(rows: list[dict]) -> list[str]:
+    """The speed ratios of each peer to mfgait's MF-ES (wall and CPU), and the 10x goal against emukit."""
+    by = {r["method"]: r for r in rows}
+    ours = by.get("mfes")
+    if not ours or not ours.get("median_seconds"):
+        return []
+    out = []
+    for m, r in by.items():
+        if m == "mfes" or not r.get("median_seconds"):
+            continue
+        ratio = r["median_seconds"] / ours["median_seconds"]
+        cpu = (r.get("median_cpu_seconds") or math.nan) / (ours.get("median_cpu_seconds") or math.nan)
+        line = f"- `{m}` / `mfes`: **{ratio:.1f}x** wall, {cpu:.1f}x CPU"
+        if m == "emukit-miso-es":
+            line += (" (the goal is at least 10x at equal representer points: "
+                     + ("met" if ratio >= 10 else "NOT met") + ")")
+        out.append(line)
+    return ["Time per proposal relative to mfgait's MF-ES:", "", *out, ""]
 
 
 def section(data: dict) -> str:
@@ -189,6 +214,10 @@ def section(data: dict) -> str:
         summ = summarize_problem(pr, data.get("methods", []), budgets)
         L += [f"### {prob} (budget {budget:g}; seeds {len({r['seed'] for r in pr})})", "",
               problem_table(summ, budgets), ""]
+        crashed = [r for r in pr if r.get("error")]
+        if crashed:
+            L += ["Crashed runs (excluded from the statistics above):", ""]
+            L += [f"- `{r['method']}` seed {r['seed']}: `{r['error'][:200]}`" for r in crashed] + [""]
         v = verdict(summ, budgets)
         if v:
             L += ["MF-ES against the best peer (median inference regret, lower is better):", ""] + v + [""]
@@ -196,12 +225,7 @@ def section(data: dict) -> str:
         rows = data["speed"]
         L += ["### Speed: one proposal at n = 150 observations in 4-D (two sources, mfgait's speed data)", "",
               speed_table(rows), ""]
-        by = {r["method"]: r["median_seconds"] for r in rows}
-        if "mfes" in by and "emukit-miso-es" in by and by["mfes"] > 0:
-            ratio = by["emukit-miso-es"] / by["mfes"]
-            goal = "meets" if ratio >= 10 else "MISSES"
-            L += [f"emukit MISO-ES / mfgait MF-ES at equal representer points: **{ratio:.1f}x** "
-                  f"({goal} the goal of at least 10x).", ""]
+        L += speed_verdict(rows)
     if NOTES.exists():
         L += ["### Analysis", "", NOTES.read_text().strip(), ""]
     return "\n".join(L)
