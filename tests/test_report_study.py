@@ -195,7 +195,7 @@ def test_report_on_tiny_studies(tmp_path, n_sim, n_real, capsys):
     for i in range(n_sim):
         st.add_trial({NAMES[0]: 0.1 * i, NAMES[1]: 0.5}, "sim", 3.0)
     for i in range(n_real):
-        st.add_trial({NAMES[0]: 0.2, NAMES[1]: 0.1 * i}, "real", 4.0)
+        st.add_trial({NAMES[0]: 0.2, NAMES[1]: 0.1 * i}, "real", 4.0, user_attrs={"fell": True})
     st.ask({NAMES[0]: 0.7, NAMES[1]: 0.7}, "real")  # in progress: asked, not told
     st.close()
     out = tmp_path / "rep"
@@ -203,7 +203,9 @@ def test_report_on_tiny_studies(tmp_path, n_sim, n_real, capsys):
     text = capsys.readouterr().out
     assert "mostly empty" in text
     assert "<td>running</td>" in (out / "index.html").read_text()
-    assert json.loads((out / "summary.json").read_text())["per_source"]["real"]["running"] == 1
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["per_source"]["real"]["running"] == 1
+    assert summary["real_falls"] == n_real
     for f in ("kld.png", "evaluations.png", "costs.png", "penalty.png", "index.html"):
         assert (out / f).stat().st_size > 0
     assert cumulative_counts(load_study_data(path).trials)["total"].size == n_sim + n_real

@@ -149,6 +149,10 @@ def fig_costs(path: Path, data: StudyData) -> Path:
         ax.scatter([t.number for t in pts], [t.cost for t in pts], color=color, s=14, label=label, zorder=3)
         nums, best = running_best(data.trials, src)
         ax.step(nums, best, where="post", color=color, lw=1.5, alpha=0.8, label=f"best {label} so far")
+    fell = [t for t in done if t.user_attrs.get("fell")]
+    if fell:
+        ax.scatter([t.number for t in fell], [t.cost for t in fell], marker="x", color="k", s=40, zorder=4,
+                   label="robot fell")
     fails = [t for t in data.trials if t.state in ("fail", "abandoned")]
     for t in fails:
         ax.axvline(t.number, color="0.7", lw=0.8, ls=":")

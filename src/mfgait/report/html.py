@@ -69,6 +69,10 @@ def write_index(path: Path, data: StudyData, summary: dict, figures: dict[str, P
         + e(", ".join(f"{k} {v}" for k, v in comp.items()))
         + f" (total {sum(comp.values())})</td></tr>"
     )
+    rows.append(
+        f"<tr><th>falls</th><td>{summary.get('real_falls', 0)} real trial(s); {summary.get('sim_falls', 0)} "
+        "simulated run(s)</td></tr>"
+    )
     rows.append(f"<tr><th>total cost (sum of u_i)</th><td>{e(_fmt(summary.get('total_cost')))}</td></tr>")
     rows.append(f"<tr><th>stop reason</th><td>{e(summary.get('stop_reason') or 'not stopped (in progress)')}</td></tr>")
     rec = summary.get("recommendation")

@@ -136,9 +136,13 @@ class Summary:
     stop_reason: str | None
     recommendation: dict | None
     best_real: dict | None  # {"number", "cost", "params"}
+    real_falls: int = 0  # real trials in which the robot fell (user_attrs "fell")
+    sim_falls: int = 0  # simulated runs that fell, over all sim evaluations (user_attrs "falls")
 
     def to_dict(self) -> dict:
         return {
+            "real_falls": self.real_falls,
+            "sim_falls": self.sim_falls,
             "n_trials": self.n_trials,
             "per_source": self.per_source,
             "complete_per_source": self.complete_per_source,
@@ -170,7 +174,11 @@ def summarize(data: StudyData, recommendation: dict | None = None) -> Summary:
     if real:
         b = min(real, key=lambda t: (t.cost, t.number))
         best = {"number": b.number, "cost": b.cost, "params": dict(b.params)}
+    real_falls = sum(1 for t in data.trials if t.source == "real" and t.user_attrs.get("fell"))
+    sim_falls = sum(int(t.user_attrs.get("falls") or 0) for t in data.trials if t.source == "sim")
     return Summary(
+        real_falls=real_falls,
+        sim_falls=sim_falls,
         n_trials=len(data.trials),
         per_source=state_counts(data.trials),
         complete_per_source=complete,
