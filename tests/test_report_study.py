@@ -199,7 +199,7 @@ def test_report_on_tiny_studies(tmp_path, n_sim, n_real, capsys):
     st.ask({NAMES[0]: 0.7, NAMES[1]: 0.7}, "real")  # in progress: asked, not told
     st.close()
     out = tmp_path / "rep"
-    assert main(["report", str(path), "--out", str(out), "--resolution", "8"]) == 0
+    assert main(["report", str(path), "--out", str(out), "--resolution", "8", "--snapshots", "2"]) == 0
     text = capsys.readouterr().out
     assert "mostly empty" in text
     assert "<td>running</td>" in (out / "index.html").read_text()
