@@ -230,6 +230,14 @@ def test_report_bad_inputs_exit_2(tmp_path, capsys):
     assert "directory" in capsys.readouterr().err
 
 
+def test_report_out_is_a_file_exit_2(study_path, tmp_path, capsys):
+    f = tmp_path / "taken"
+    f.write_text("x")
+    assert main(["report", str(study_path), "--out", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert "not a folder" in err and "Traceback" not in err
+
+
 def _scripted_mfes(monkeypatch):
     """Replace the study's proposal and recommendation by scripted stand-ins so that a real study database
     gets KLD values (raw dH decaying as 0.5 * 0.6^n) without running Entropy Search."""

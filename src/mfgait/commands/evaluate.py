@@ -150,6 +150,9 @@ def run(args: argparse.Namespace) -> int:
         out = Path("runs") / f"{Path(args.study).stem}-evaluation"
     else:
         out = Path("runs") / "evaluation"
+    from mfgait.report.data import prepare_out_dir
+
+    prepare_out_dir(out)
     print(f"evaluating ({setup.source}) in the {setup.world} world, {setup.plane} plane:", file=sys.stderr)
     for g in ("optimized", "default"):
         vals = setup.optimized if g == "optimized" else setup.default

@@ -31,7 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from mfgait.report.build import build_report
-    from mfgait.report.data import load_study_data
+    from mfgait.report.data import load_study_data, prepare_out_dir
 
     if not 1 <= args.snapshots <= 12:
         raise ConfigError(f"--snapshots must be between 1 and 12, got {args.snapshots}")
@@ -40,6 +40,7 @@ def run(args: argparse.Namespace) -> int:
     if args.kld_threshold is not None and not args.kld_threshold > 0:
         raise ConfigError(f"--kld-threshold must be > 0, got {args.kld_threshold}")
     data = load_study_data(args.study)
+    prepare_out_dir(args.out)
     rep = build_report(data, args.out, args.snapshots, args.kld_threshold, args.resolution)
     s = rep.summary
     comp = s["complete_per_source"]

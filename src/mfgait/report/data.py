@@ -92,6 +92,20 @@ def check_study_file(path: str | Path) -> Path:
     return p
 
 
+def prepare_out_dir(path: str | Path, option: str = "--out") -> Path:
+    """Create the output folder (and parents); a clear error if that is impossible."""
+    from mfgait.errors import ConfigError
+
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise ConfigError(f"{option} {str(p)!r}: exists and is not a folder")
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"{option} {str(p)!r}: cannot create the folder ({exc.strerror})") from None
+    return p
+
+
 def load_study_data(path: str | Path) -> StudyData:
     """Read a study file into :class:`StudyData` (read-only use of :class:`mfgait.study.Study`)."""
     p = check_study_file(path)
