@@ -77,9 +77,12 @@ def write_index(path: Path, data: StudyData, summary: dict, figures: dict[str, P
     rows.append(f"<tr><th>stop reason</th><td>{e(summary.get('stop_reason') or 'not stopped (in progress)')}</td></tr>")
     rec = summary.get("recommendation")
     if rec:
+        if rec.get("mean") is None:
+            pred = "no model prediction (the method has no GP)"
+        else:
+            pred = f"predicted real cost {e(_fmt(rec.get('mean')))} &plusmn; {e(_fmt(rec.get('std')))}"
         rows.append(
-            f"<tr><th>recommendation</th><td>{e(_params(names, rec.get('x')))}<br>predicted real cost "
-            f"{e(_fmt(rec.get('mean')))} &plusmn; {e(_fmt(rec.get('std')))} "
+            f"<tr><th>recommendation</th><td>{e(_params(names, rec.get('x')))}<br>{pred} "
             f"<small>({e(str(rec.get('origin', '')))})</small></td></tr>"
         )
     else:
