@@ -105,8 +105,12 @@ def plot(res: ScanResult, path: str | Path, title: str = "") -> Path:
     fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 4.0), squeeze=False)
     ext = [res.values_b[0], res.values_b[-1], res.values_a[0], res.values_a[-1]]
     for ax, (name, c, falls) in zip(axes[0], panels, strict=True):
-        im = ax.imshow(c, origin="lower", extent=ext, aspect="auto", cmap="viridis" if falls is not None else "RdBu_r")
-        fig.colorbar(im, ax=ax, label=f"mean {res.plane} cost")
+        if falls is not None:
+            im = ax.imshow(c, origin="lower", extent=ext, aspect="auto", cmap="viridis")
+        else:  # a difference: diverging colours centred on 0
+            lim = max(float(np.abs(c).max()), 1e-9)
+            im = ax.imshow(c, origin="lower", extent=ext, aspect="auto", cmap="RdBu_r", vmin=-lim, vmax=lim)
+        fig.colorbar(im, ax=ax, label=f"mean {res.plane} cost" + (" difference" if falls is None else ""))
         if falls is not None and falls.any():
             ii, jj = np.nonzero(falls)
             ax.scatter(res.values_b[jj], res.values_a[ii], marker="x", c="red", s=25, label="falls")
