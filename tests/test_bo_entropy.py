@@ -11,7 +11,7 @@ from mfgait.bo.entropy_search import (
     EntropySearch,
     entropy,
     log_expected_improvement,
-    normal_quantiles,
+    normal_nodes,
     sample_representers,
 )
 from mfgait.bo.pmin import joint_min
@@ -62,11 +62,12 @@ def _brute_force_dH(gp_data, zb, lmb, x, src, H0, n_w=24):
     gp = _make_gp().fit(X, delta, y)
     m, v = gp.predict(x[None], np.array([src]), include_noise=True)
     Hs = []
-    for w in normal_quantiles(n_w):
+    nodes, weights = normal_nodes(n_w)
+    for w in nodes:
         g2 = _make_gp().fit(np.vstack([X, x[None]]), np.r_[delta, src], np.r_[y, m[0] + np.sqrt(v[0]) * w])
         mu, S = g2.predict(zb, np.ones(len(zb)), full_cov=True)
         Hs.append(entropy(joint_min(mu, S).logP, lmb))
-    return H0 - float(np.mean(Hs))
+    return H0 - float(np.dot(weights, Hs))
 
 
 @pytest.mark.parametrize("src", [0, 1])
@@ -112,3 +113,17 @@ def test_dH_vectorized_equals_one_by_one() -> None:
     batch = es.dH(cands, 1)
     single = np.array([es.dH(c[None], 1)[0] for c in cands])
     assert np.allclose(batch, single, rtol=1e-10, atol=1e-14)
+
+
+def test_gauss_hermite_nodes_match_fine_quantiles() -> None:
+    data = _data(2)
+    gp = _make_gp().fit(*data)
+    rng = np.random.default_rng(5)
+    zb, lmb = sample_representers(gp, BOUNDS, 25, rng)
+    fine = EntropySearch(gp, zb, lmb, n_w=3000, w_rule="quantiles")
+    gh = EntropySearch(gp, zb, lmb, n_w=32, ep_result=fine.ep)
+    cands = np.vstack([rng.random((40, D)), zb[:10]])
+    for src in (0, 1):
+        ref, got = fine.dH(cands, src), gh.dH(cands, src)
+        top = ref > 0.2 * ref.max()
+        assert np.all(np.abs(got[top] - ref[top]) < 0.02 * ref[top])

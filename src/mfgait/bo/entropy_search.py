@@ -115,11 +115,29 @@ def normal_quantiles(T: int) -> np.ndarray:
     return ndtri(np.linspace(1.0 / (T + 1), T / (T + 1), T))
 
 
+def normal_nodes(T: int, rule: str = "gauss-hermite") -> tuple[np.ndarray, np.ndarray]:
+    """Fixed nodes and weights for ``E[h(w)]``, ``w ~ N(0, 1)``.
+
+    ``"gauss-hermite"`` (default): probabilists' Gauss-Hermite rule, exact for polynomials of degree
+    < 2T; on the entropy integrand 32 nodes are ~100x more accurate than 64 equal-weight quantiles.
+    ``"quantiles"``: T equally spaced quantiles with equal weights (reference ES / emukit).
+    """
+    if T < 1:
+        raise ValueError(f"number of w nodes must be >= 1, got {T}")
+    if rule == "gauss-hermite":
+        x, w = np.polynomial.hermite_e.hermegauss(T)
+        return x, w / w.sum()
+    if rule == "quantiles":
+        return normal_quantiles(T), np.full(T, 1.0 / T)
+    raise ValueError(f"unknown w rule {rule!r}; choose 'gauss-hermite' or 'quantiles'")
+
+
 class EntropySearch:
     """Expected entropy change of p_min (real source) for observations from either source.
 
     Build once per proposal; :meth:`dH` is vectorized over candidates and shares the representer
-    points, EP result and the quantiles ``W`` (common random numbers) across all candidates.
+    points, EP result and the w nodes ``W`` with weights ``W_weights`` (common random numbers) across
+    all candidates.
     """
 
     def __init__(
@@ -127,9 +145,10 @@ class EntropySearch:
         gp: MultiFidelityGP,
         zb: np.ndarray,
         lmb: np.ndarray,
-        n_w: int = 64,
+        n_w: int = 32,
         ep_result: JointMin | None = None,
         method: str = "fixed_sites",
+        w_rule: str = "gauss-hermite",
     ) -> None:
         if method not in ("fixed_sites", "taylor"):
             raise ValueError(f"unknown dH method {method!r}; choose 'fixed_sites' or 'taylor'")
@@ -142,7 +161,7 @@ class EntropySearch:
         self.mu, self.Sigma = gp.predict(self.zb, self.ones, full_cov=True)
         self.ep = ep_result if ep_result is not None else joint_min(self.mu, self.Sigma)
         self.H = float(entropy(self.ep.logP, self.lmb))
-        self.W = normal_quantiles(n_w)
+        self.W, self.W_weights = normal_nodes(n_w, w_rule)
         self.Vz = gp.cross_factor(self.zb, self.ones)  # L^-1 k(X, zb)
         # Hessian as a matrix (i, k*j) for one BLAS call per chunk of candidates
         H = self.ep.d2logZdMu2
@@ -180,7 +199,7 @@ class EntropySearch:
           ``log Z_k + a w - a^2/2 + kap/2 - kap w^2/2``.
 
         Both agree to second order in L; the closed form is the more accurate against exact re-runs.
-        Each is renormalized over k per quantile w, and the entropies are averaged over w.
+        Each is renormalized over k per node w, and the entropies are averaged with the node weights.
         """
         L = np.atleast_2d(L)
         C, N = L.shape
@@ -209,7 +228,7 @@ class EntropySearch:
             S = e.sum(axis=2)
             # H_new = -sum p (log p + lmb) with log p = lp - m - log S
             Hn = np.log(S) + m[:, :, 0] - np.einsum("ctk,ctk->ct", e, lp + lmb) / S
-            out[s : s + chunk] = self.H - Hn.mean(axis=1)
+            out[s : s + chunk] = self.H - Hn @ self.W_weights
         return out
 
     def dH(self, Xc: np.ndarray, delta: float | np.ndarray) -> np.ndarray:

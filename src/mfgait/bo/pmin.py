@@ -79,12 +79,13 @@ def _log_gauss_ratio(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return lP, e
 
 
-def joint_min(mu: np.ndarray, Sigma: np.ndarray, max_sweeps: int = 50, tol: float = 1e-3) -> JointMin:
+def joint_min(mu: np.ndarray, Sigma: np.ndarray, max_sweeps: int = 50, tol: float = 1e-2) -> JointMin:
     """EP approximation of p_min for ``f ~ N(mu, Sigma)`` with derivatives (Hennig & Schuler 2012, Sec. 2.4).
 
-    Runs EP for all N "k is the minimum" problems simultaneously. A problem has converged when the
-    summed absolute site change of a sweep is below ``tol``; sweeps stop when all have converged or at
-    ``max_sweeps``. Problems whose EP breaks down numerically get ``logZ = -500`` and zero derivatives.
+    Runs EP for all N "k is the minimum" problems simultaneously. Sweeps stop when, over a whole
+    sweep, no site changed by more than ``tol`` in scale-free units (``|dp| v + |dmp| sqrt(v)``, v the
+    cavity variance of the site's direction), or at ``max_sweeps``. Problems whose EP breaks down
+    numerically get ``logZ = -500`` and zero derivatives.
     """
     mu = np.asarray(mu, dtype=float).reshape(-1)
     Sigma = 0.5 * (np.asarray(Sigma, dtype=float) + np.asarray(Sigma, dtype=float).T)
@@ -101,6 +102,7 @@ def joint_min(mu: np.ndarray, Sigma: np.ndarray, max_sweeps: int = 50, tol: floa
     converged = False
     sweeps = 0
     bad = np.zeros(N, dtype=bool)
+    buf = np.empty_like(V)
     for _ in range(max_sweeps):
         sweeps += 1
         change = np.zeros(N)
@@ -130,13 +132,17 @@ def joint_min(mu: np.ndarray, Sigma: np.ndarray, max_sweeps: int = 50, tol: floa
             dmp = np.where(ok, np.maximum(mpnew - mp, -mp + eps), 0.0)
             denom = 1.0 + dp * cVc
             coef = np.where(ok, dp / denom, 0.0)
-            V -= (coef[:, None] * Vc)[:, :, None] * Vc[:, None, :]
+            np.multiply((coef[:, None] * Vc)[:, :, None], Vc[:, None, :], out=buf)
+            V -= buf
             M += (np.where(ok, (dmp - cM * dp) / denom, 0.0))[:, None] * Vc
             P[:, j] = p + dp
             MP[:, j] = mp + dmp
             logS = lP - 0.5 * np.log1p(-beta) + 0.5 * e / (e + z)
             LS[:, j] = np.where(ok, logS, LS[:, j])
-            change += np.maximum(np.abs(dp), np.abs(dmp))
+            # scale-free site change: precision in units of the cavity variance, precision-mean of its std
+            with np.errstate(invalid="ignore"):
+                rel = np.abs(dp) * cVnic + np.abs(dmp) * sq
+            change = np.maximum(change, np.where(ok, rel, 0.0))
         bad |= ~np.all(np.isfinite(M), axis=1)
         if np.all((change < tol) | bad):
             converged = True

@@ -9,9 +9,10 @@ Methods (``METHODS``):
 - ``"ei"``: Expected Improvement on the real source only;
 - ``"random"``: Random Search (Algorithm 1) on the real source.
 
-``options`` (all optional): ``n_representers`` (50), ``n_w`` (64 quantiles of the fantasized
-observation), ``n_candidates`` (512 Sobol points per source, plus points near the representers and the
-best observations), ``n_local`` (3 L-BFGS-B refinements per source), ``local_maxiter`` (15),
+``options`` (all optional): ``n_representers`` (50), ``n_w`` (32 nodes for the fantasized
+observation), ``w_rule`` (``"gauss-hermite"`` or ``"quantiles"``), ``n_candidates`` (512 Sobol
+points, shared by both sources, plus points near the representers and the best observations),
+``n_local`` (3 L-BFGS-B refinements per source), ``local_maxiter`` (15),
 ``measure`` (``"ei"`` or ``"pi"``, the representer measure), ``dH_method`` (``"fixed_sites"`` or
 ``"taylor"``), ``rho`` (Random Search granularity, 0.125), ``ei_dH`` (compute dH at the EI choice for
 the KLD stop rule; True).
@@ -162,7 +163,9 @@ def _propose(
     sources = ("sim", "real") if method == "mfes" else ("real",)
     u = _check_costs(costs, sources) if method == "mfes" else {"real": 1.0}
     gp = fitted_gp(spec, bounds, X, delta, y)
+    timing = {"fit": time.perf_counter() - t0}
     info: dict[str, Any] = {"method": method, "n_obs": int(X.shape[0]), "n_real": int(np.sum(delta == 1))}
+    info["timing"] = timing
     lo, width = bounds[:, 0], bounds[:, 1] - bounds[:, 0]
     n_cand = int(options.get("n_candidates", 512))
     n_local = int(options.get("n_local", 3))
@@ -175,10 +178,19 @@ def _propose(
         return Proposal(x=x, source="real", info=info)
 
     n_rep = int(options.get("n_representers", 50))
+    t1 = time.perf_counter()
     zb, lmb = sample_representers(gp, bounds, n_rep, rng, measure=str(options.get("measure", "ei")))
+    t2 = time.perf_counter()
+    timing["representers"] = t2 - t1
     es = EntropySearch(
-        gp, zb, lmb, n_w=int(options.get("n_w", 64)), method=str(options.get("dH_method", "fixed_sites"))
+        gp,
+        zb,
+        lmb,
+        n_w=int(options.get("n_w", 32)),
+        method=str(options.get("dH_method", "fixed_sites")),
+        w_rule=str(options.get("w_rule", "gauss-hermite")),
     )
+    timing["ep"] = time.perf_counter() - t2
     info.update(H=es.H, pmin_max=float(es.pmin.max()), ep_sweeps=int(es.ep.sweeps), ep_converged=bool(es.ep.converged))
     near = zb + 0.02 * width * rng.standard_normal(zb.shape)
     best_obs = X[np.argsort(y)[:5]] if X.shape[0] else np.zeros((0, bounds.shape[0]))
@@ -199,6 +211,7 @@ def _propose(
         info.update(opt=opt, seconds=time.perf_counter() - t0)
         return Proposal(x=x, source="real", info=info)
 
+    t3 = time.perf_counter()
     best: dict[str, tuple[np.ndarray, float, float]] = {}
     opt_info = {}
     for s in sources:
@@ -211,6 +224,7 @@ def _propose(
         x, a, opt = maximize(acq, bounds, cand, n_local=n_local, maxiter=maxiter)
         best[s] = (x, a, a / scale)
         opt_info[s] = opt
+    timing["acquisition"] = time.perf_counter() - t3
     chosen = max(sources, key=lambda s: best[s][1])  # ties -> the first listed (sim before real)
     info.update(
         acq={s: (_float(best[s][1]) if s in best else None) for s in SOURCES},
