@@ -9,7 +9,8 @@ import os
 import sys
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # headless video; must precede the first mujoco import
+if sys.platform.startswith("linux"):  # headless rendering (EGL); must be set before mujoco is imported
+    os.environ.setdefault("MUJOCO_GL", "egl")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -180,6 +181,12 @@ def run_trial_cmd(args: argparse.Namespace) -> int:
 
         if args.video.suffix.lower() not in (".gif", ".mp4"):
             raise ConfigError(f"--video {args.video}: unknown format {args.video.suffix!r}; use .gif or .mp4")
+        if args.video.suffix.lower() == ".mp4":
+            import importlib.util
+
+            if importlib.util.find_spec("imageio") is None:
+                raise ConfigError(f"--video {args.video}: MP4 needs imageio and imageio-ffmpeg "
+                                  "(pip install 'mfgait[video]'); or write a .gif")
         rec = Recorder(runner.model)
     res = runner.run(gains, seed=args.seed, trial=trial, recorder=rec)
     s = res.summary

@@ -1,8 +1,10 @@
 """MuJoCo simulation of the igus Humanoid Open Platform: model, worlds (sim and reality proxy), trial runner."""
 
 import os
+import sys
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering backend; must be set before mujoco is imported
+if sys.platform.startswith("linux"):  # headless rendering (EGL); must be set before mujoco is imported
+    os.environ.setdefault("MUJOCO_GL", "egl")
 
 # ruff: noqa: E402
 
