@@ -3,8 +3,11 @@
 Only numpy and scipy are used here; no I/O, no simulator.
 """
 
+from mfgait.bo.entropy_search import EntropySearch, sample_representers
 from mfgait.bo.gp import MultiFidelityGP, robust_cholesky
+from mfgait.bo.hyperfit import fit_map
 from mfgait.bo.kernels import RQ, SE, MultiFidelityKernel
+from mfgait.bo.pmin import JointMin, joint_min, pmin_monte_carlo
 from mfgait.bo.propose import METHODS, SOURCES, ModelSpec, Proposal, propose, recommend
 from mfgait.bo.random_search import random_search_step
 from mfgait.bo.stopping import StopRule, kld_filter, kld_filter_update
@@ -15,6 +18,12 @@ __all__ = [
     "MultiFidelityKernel",
     "MultiFidelityGP",
     "robust_cholesky",
+    "fit_map",
+    "EntropySearch",
+    "sample_representers",
+    "JointMin",
+    "joint_min",
+    "pmin_monte_carlo",
     "METHODS",
     "SOURCES",
     "ModelSpec",

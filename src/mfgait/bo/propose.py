@@ -83,13 +83,18 @@ def _check_costs(costs: dict[str, float], sources: tuple[str, ...]) -> dict[str,
     return out
 
 
-def fitted_gp(spec: ModelSpec, bounds: np.ndarray, X: np.ndarray, delta: np.ndarray, y: np.ndarray) -> MultiFidelityGP:
-    """The GP of ``spec`` conditioned on the history (MAP hyperparameters first when ``spec.fit``)."""
+def fitted_spec(spec: ModelSpec, bounds: np.ndarray, X: np.ndarray, delta: np.ndarray, y: np.ndarray) -> ModelSpec:
+    """``spec`` itself, or its MAP refit on the history when ``spec.fit`` (and n >= 3)."""
     if spec.fit and X.shape[0] >= 3:
         from mfgait.bo.hyperfit import fit_map
 
-        spec = fit_map(spec, bounds, X, delta, y)
-    return spec.build_gp(bounds).fit(X, delta, y)
+        return fit_map(spec, bounds, X, delta, y)
+    return spec
+
+
+def fitted_gp(spec: ModelSpec, bounds: np.ndarray, X: np.ndarray, delta: np.ndarray, y: np.ndarray) -> MultiFidelityGP:
+    """The GP of ``spec`` conditioned on the history (MAP hyperparameters first when ``spec.fit``)."""
+    return fitted_spec(spec, bounds, X, delta, y).build_gp(bounds).fit(X, delta, y)
 
 
 def _candidates(bounds: np.ndarray, n: int, rng: np.random.Generator, extra: list[np.ndarray]) -> np.ndarray:
@@ -162,9 +167,12 @@ def _propose(
         return Proposal(x=x, source="real", info={"acq": None, "dH": None, "dH_selected": None, "method": method})
     sources = ("sim", "real") if method == "mfes" else ("real",)
     u = _check_costs(costs, sources) if method == "mfes" else {"real": 1.0}
-    gp = fitted_gp(spec, bounds, X, delta, y)
+    used = fitted_spec(spec, bounds, X, delta, y)
+    gp = used.build_gp(bounds).fit(X, delta, y)
     timing = {"fit": time.perf_counter() - t0}
     info: dict[str, Any] = {"method": method, "n_obs": int(X.shape[0]), "n_real": int(np.sum(delta == 1))}
+    if spec.fit:
+        info["fitted_spec"] = used.to_dict()
     info["timing"] = timing
     lo, width = bounds[:, 0], bounds[:, 1] - bounds[:, 0]
     n_cand = int(options.get("n_candidates", 512))
