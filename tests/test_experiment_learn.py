@@ -282,3 +282,25 @@ def test_resuming_with_another_cost_setup_is_refused_and_model_is_kept(tmp_path)
     learn(recal, tmp_path / "s.db", "mfes", out=out, real=ScriptedBackend([RealResult("fall")]))
     assert "keeps the GP model it was created with" in out.getvalue()
     assert Study.load(tmp_path / "s.db").trials[0].value == pytest.approx(30.0 - 10.0 + 25.0)
+
+
+def test_learn_command_reports_bad_input_in_one_line(tmp_path, capsys):
+    from mfgait.cli import main
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[experiment]\nname = "x"\n[parameters]\n"FootAngleY.P" = [1.0, 0.0]\n'
+                   '[sources]\nsim = 1\nreal = 2\n')
+    assert main(["learn", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "low must be < high" in err and str(bad) in err
+    assert main(["learn", str(bad), "--workers", "0"]) == 2
+    assert "--workers 0" in capsys.readouterr().err
+    assert main(["learn", str(tmp_path / "missing.toml")]) == 2
+    assert "config file not found" in capsys.readouterr().err
+    notdb = tmp_path / "x.db"
+    notdb.write_text("not a database")
+    good = tmp_path / "good.toml"
+    good.write_text('[experiment]\nname = "x"\n[parameters]\n"FootAngleY.P" = [0.0, 1.0]\n'
+                    '[sources]\nsim = 1\nreal = 2\n')
+    assert main(["learn", str(good), "--study", str(notdb)]) == 2
+    assert "not an mfgait study" in capsys.readouterr().err
