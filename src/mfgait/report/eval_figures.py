@@ -13,6 +13,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from mfgait.report.evaluation import EvalTrace, GroupStats, mean_abs_deviation  # noqa: E402
 
@@ -96,6 +97,7 @@ def fig_phase(path: Path, pair: dict[str, EvalTrace], angle: str) -> Path:
         ax.plot(tr.dev[fwd], tr.ddev[fwd], color=GROUP_COLOR[g], lw=0.8, label="walking forward")
         ax.plot([0], [0], "k+", ms=10)
         ax.set_title(f"{GROUP_LABEL[g]} (seed {tr.seed})", fontsize=10)
+        ax.xaxis.set_major_locator(MaxNLocator(6))
         ax.set_xlabel(f"d (rad), fused {angle}")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
@@ -152,6 +154,7 @@ def fig_obstacle(path: Path, traces: dict[str, EvalTrace], angle: str) -> Path:
         ax.legend(fontsize=7)
         axp.plot(tr.dev, tr.ddev, color=GROUP_COLOR[g], lw=0.8)
         axp.plot([0], [0], "k+", ms=10)
+        axp.xaxis.set_major_locator(MaxNLocator(6))
         axp.set_xlabel("d (rad)")
         axp.set_ylabel("dd/dt (rad/s)")
         axp.set_title("phase plot", fontsize=10)
