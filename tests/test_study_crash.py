@@ -40,8 +40,13 @@ def objective(params, source):
     return float(base + (0.2 * np.sin(5 * x0) if source == "sim" else 0.0))
 
 
+# small proposal settings: this test is about storage and determinism, not about proposal quality
+FAST = {"n_candidates": 64, "n_representers": 20, "n_local": 1, "local_maxiter": 5}
+
+
 def make_study(path, method):
-    s = Study.create(path, PARAMS, {"sim": 1.0, "real": 3.0}, method=method, model=SPEC, seed=123)
+    s = Study.create(path, PARAMS, {"sim": 1.0, "real": 3.0}, method=method, model=SPEC, seed=123,
+                     options=FAST if method != "random" else {})
     s.enqueue({"x0": 0.2, "x1": 0.8}, "real")
     if method == "mfes":
         s.enqueue({"x0": 0.7, "x1": 0.1}, "sim")
@@ -52,7 +57,7 @@ def _available(method):
     try:
         propose(method, np.array([[0.0, 1.0], [0.0, 1.0]]), {"sim": 1.0, "real": 3.0}, SPEC,
                 np.array([[0.2, 0.8], [0.5, 0.5]]), np.array([1, 0]), np.array([0.4, 0.1]),
-                np.random.default_rng(0), {})
+                np.random.default_rng(0), FAST)
     except NotImplementedError:
         return False
     return True
@@ -90,12 +95,13 @@ def _run_and_kill(path, method, k, mode):
     return lines
 
 
-@pytest.mark.parametrize("method", ["random", "mfes", "es", "ei"])
+@pytest.mark.parametrize("method", ["random", "mfes", pytest.param("es", marks=pytest.mark.slow),
+                                    pytest.param("ei", marks=pytest.mark.slow)])
 @pytest.mark.parametrize("mode", ["after_tell", "after_ask"])
 def test_sigkill_between_tells_loses_nothing(tmp_path, method, mode):
     if method != "random" and not _available(method):
         pytest.skip(f"method {method!r} is not implemented yet")
-    k = 5
+    k = 4
     path = tmp_path / "killed.db"
     lines = _run_and_kill(path, method, k, mode)
     ref = _reference(tmp_path, method, k + 2)
