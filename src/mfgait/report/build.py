@@ -109,7 +109,7 @@ def build_report(
 
     say("report: penalty, KLD, evaluations, costs")
     pen, origin = F.penalty_params(data)
-    rep.figures["penalty"] = F.fig_penalty(out / "penalty.png", pen, origin)
+    rep.figures["penalty"] = F.fig_penalty(out / "penalty.png", pen, origin, data, rec.get("x") if rec else None)
     rep.figures["kld"] = F.fig_kld(out / "kld.png", series)
     rep.figures["evaluations"] = F.fig_evaluations(out / "evaluations.png", counts)
     rep.figures["costs"] = F.fig_costs(out / "costs.png", data)

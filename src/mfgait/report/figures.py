@@ -68,8 +68,10 @@ def penalty_params(data: StudyData | None) -> tuple[dict, str]:
     return dict(THESIS_PENALTY), "thesis defaults (Sec. 6.1)"
 
 
-def fig_penalty(path: Path, params: dict, origin: str) -> Path:
-    """Fig. 5.2: the penalty nu over the parameter norm."""
+def fig_penalty(path: Path, params: dict, origin: str, data: StudyData | None = None,
+                recommendation: list[float] | None = None) -> Path:
+    """Fig. 5.2: the penalty nu over the parameter norm; with a study, a rug of the evaluated parameter norms
+    (sim blue, real red) and the recommendation's norm (green)."""
     tmax = np.atleast_1d(np.asarray(params["theta_max"], dtype=float))
     tnorm = float(np.linalg.norm(tmax))
     r = np.linspace(0.0, 1.25 * tnorm, 400)
@@ -78,6 +80,18 @@ def fig_penalty(path: Path, params: dict, origin: str) -> Path:
     ax.plot(r, nu, color=REAL_COLOR, lw=2)
     ax.axvline(float(params["lam"]) * tnorm, color="0.5", ls="--", lw=1, label=r"$\lambda\,\|\theta_{max}\|_2$")
     ax.axvline(tnorm, color="0.2", ls=":", lw=1, label=r"$\|\theta_{max}\|_2$")
+    if data is not None:
+        X, delta, _ = data.arrays()
+        if len(X):
+            norms = np.linalg.norm(X, axis=1)
+            top = float(params["s"])
+            rugs = ((0, SIM_COLOR, -0.04, "sim queries"), (1, REAL_COLOR, -0.08, "real queries"))
+            for flag, color, lvl, label in rugs:
+                sel = delta == flag
+                if sel.any():
+                    ax.plot(norms[sel], np.full(int(sel.sum()), lvl * top), "|", color=color, ms=10, label=label)
+        if recommendation is not None:
+            ax.axvline(float(np.linalg.norm(recommendation)), color=MIN_COLOR, lw=2, label="recommendation")
     ax.set_xlabel(r"$\|\theta\|_2$")
     ax.set_ylabel(r"$\nu(\theta)$")
     ax.set_title(
