@@ -36,12 +36,13 @@ def distinct_top(X: np.ndarray, values: np.ndarray, k: int, min_dist: float) -> 
 
 
 def refine(
-    f: BatchFn, x0: np.ndarray, bounds: np.ndarray, maxiter: int = 15, rel_step: float = 1e-4
+    f: BatchFn, x0: np.ndarray, bounds: np.ndarray, maxiter: int = 15, rel_step: float = 1e-4, tight: bool = False
 ) -> tuple[np.ndarray, float, int]:
     """Local maximization of ``f`` from ``x0`` by L-BFGS-B inside the box.
 
     The gradient is by central finite differences; value and the 2d perturbed points are evaluated
-    in one batched call of ``f``. Returns ``(x, f(x), n_batched_calls)``.
+    in one batched call of ``f``. ``tight`` uses near-zero ftol/gtol (iterate until ``maxiter`` or
+    no progress; for the flat posterior mean), else scipy's defaults. Returns ``(x, f(x), n_batched_calls)``.
     """
     bounds = np.asarray(bounds, dtype=float)
     lo, hi = bounds[:, 0], bounds[:, 1]
@@ -60,14 +61,16 @@ def refine(
         pts = np.clip(pts, lo, hi)
         v = f(pts)
         calls += 1
-        steps = pts[1::2, np.arange(d)] - pts[2::2, np.arange(d)]
+        idx = np.arange(d)
+        steps = pts[1 + 2 * idx, idx] - pts[2 + 2 * idx, idx]
         grad = (v[1::2] - v[2::2]) / np.where(steps > 0, steps, 1.0) * width
         if not np.isfinite(v[0]):
             return 1e300, np.zeros(d)
         return -float(v[0]), -np.nan_to_num(grad)
 
     u0 = np.clip((np.asarray(x0, dtype=float) - lo) / width, 0.0, 1.0)
-    res = minimize(fun, u0, jac=True, method="L-BFGS-B", bounds=[(0.0, 1.0)] * d, options={"maxiter": maxiter})
+    opts = {"maxiter": maxiter} if not tight else {"maxiter": maxiter, "ftol": 1e-13, "gtol": 1e-12}
+    res = minimize(fun, u0, jac=True, method="L-BFGS-B", bounds=[(0.0, 1.0)] * d, options=opts)
     x = lo + np.clip(res.x, 0.0, 1.0) * width
     val = float(f(x[None, :])[0])
     return x, val, calls + 1

@@ -159,6 +159,13 @@ class MultiFidelityGP:
             var = var + self.noise_var(ds)
         return mean, np.maximum(var, 0.0)
 
+    def predict_mean(self, Xs: np.ndarray, delta_s: np.ndarray) -> np.ndarray:
+        """Posterior mean only (cheaper: no triangular solve)."""
+        Xs, ds = self._check(Xs, delta_s)
+        if self.n == 0:
+            return self.prior_mean(ds)
+        return self.prior_mean(ds) + self.kernel(self.X, self.delta, Xs, ds).T @ self.alpha
+
     def log_marginal_likelihood(self) -> float:
         """log p(y | X, delta, hyperparameters)."""
         if self.n == 0:

@@ -25,9 +25,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.optimize import minimize
 
-from mfgait.bo.acq_opt import maximize, sobol_points
+from mfgait.bo.acq_opt import distinct_top, maximize, refine, sobol_points
 from mfgait.bo.entropy_search import (
     EntropySearch,
     incumbent_value,
@@ -256,10 +255,24 @@ def recommend(
 ) -> dict:
     """Minimizer of the real-source posterior mean with its mean and std; best observed real value.
 
-    Multi-start: 256 Sobol points plus every observed input are scored by the real posterior mean,
-    then L-BFGS-B runs from the ``n_starts`` best distinct ones. Returns a JSON-able dict
-    ``{"x", "mean", "std", "best_observed_x", "best_observed_y"}`` (the last two None without real data).
+    Multi-start: 1024 Sobol points plus every observed input are scored by the real posterior mean,
+    then L-BFGS-B (batched central differences) runs from the ``n_starts`` best distinct ones.
+    Returns a JSON-able dict ``{"x", "mean", "std", "best_observed_x", "best_observed_y"}`` (the last
+    two None without real data).
     """
+    with _blas_limit(1):
+        return _recommend(bounds, spec, X, delta, y, rng, n_starts)
+
+
+def _recommend(
+    bounds: np.ndarray,
+    spec: ModelSpec,
+    X: np.ndarray,
+    delta: np.ndarray,
+    y: np.ndarray,
+    rng: np.random.Generator,
+    n_starts: int,
+) -> dict:
     bounds, X, delta, y = _check_inputs(bounds, X, delta, y)
     gp = fitted_gp(spec, bounds, X, delta, y)
     lo, hi = bounds[:, 0], bounds[:, 1]
@@ -272,26 +285,18 @@ def recommend(
     if X.shape[0] == 0:
         x = lo + 0.5 * width
     else:
-        from mfgait.bo.acq_opt import distinct_top
-
-        cand = np.vstack([sobol_points(bounds, 256, rng), X])
-        m, _ = gp.predict(cand, np.ones(cand.shape[0]))
+        cand = np.vstack([sobol_points(bounds, 1024, rng), X])
+        m = gp.predict_mean(cand, np.ones(cand.shape[0]))
         starts = distinct_top(cand / width, -m, n_starts, 0.02)
         x, fbest = cand[int(np.argmin(m))], float(np.min(m))
 
-        def fmean(u: np.ndarray) -> float:
-            return float(gp.predict((lo + u * width)[None], np.ones(1))[0][0])
+        def neg_mean(P: np.ndarray) -> np.ndarray:
+            return -gp.predict_mean(P, np.ones(P.shape[0]))
 
         for i in starts:
-            res = minimize(
-                fmean,
-                (cand[i] - lo) / width,
-                method="L-BFGS-B",
-                bounds=[(0.0, 1.0)] * len(lo),
-                options={"maxiter": 100},
-            )
-            if res.fun < fbest:
-                x, fbest = lo + np.clip(res.x, 0.0, 1.0) * width, float(res.fun)
+            xr, v, _ = refine(neg_mean, cand[i], bounds, maxiter=60, tight=True)
+            if -v < fbest:
+                x, fbest = xr, -v
     m, v = gp.predict(x[None], np.ones(1))
     out.update(x=np.asarray(x, dtype=float).tolist(), mean=float(m[0]), std=float(np.sqrt(v[0])))
     return out
