@@ -239,7 +239,9 @@ def test_evaluate_cli_mujoco_end_to_end(tmp_path, capsys):
     assert main(argv) == 0
     res = json.loads((out / "evaluation.json").read_text())
     assert res["standard"]["default"]["n"] == 2
-    assert res["setup"]["default"] == {"FootAngleY.P": 0.3, "FootAngleY.D": 0.1}  # mfgait.sim.DEFAULT_GAINS
+    from mfgait.sim import DEFAULT_GAINS
+
+    assert res["setup"]["default"] == {n: DEFAULT_GAINS[n] for n in ("FootAngleY.P", "FootAngleY.D")}
     assert len(res["figures"]) == 6
     assert all(t["integral"] > 0 for t in res["trials"])
 
