@@ -136,3 +136,17 @@ def test_bad_input_raises_mfgait_error(method: str, costs: dict) -> None:
         propose(method, B2, costs, _spec(), X, delta, y, np.random.default_rng(0), FAST)
     with pytest.raises(MfgaitError):
         propose("es", B2, costs, _spec(), X, delta, np.r_[y[:-1], np.nan], np.random.default_rng(0), FAST)
+
+
+def test_propose_robust_with_1000_duplicate_points_tiny_noise() -> None:
+    rng = np.random.default_rng(8)
+    X = B2[:, 0] + rng.random((500, 2)) * (B2[:, 1] - B2[:, 0])
+    X = np.vstack([X, X])  # every input twice
+    delta = (rng.random(1000) < 0.3).astype(int)
+    y = (X[:, 0] - 0.3) ** 2 + X[:, 1] + 0.5 * delta + 1e-6 * rng.standard_normal(1000)
+    spec = _spec(noise_sim=1e-6, noise_real=1e-6)
+    p = propose("mfes", B2, {"sim": 1.0, "real": 3.0}, spec, X, delta, y, np.random.default_rng(0), FAST)
+    assert np.all(np.isfinite(p.x)) and np.all(p.x >= B2[:, 0]) and np.all(p.x <= B2[:, 1])
+    assert all(np.isfinite(v) for v in p.info["dH"].values())
+    rec = recommend(B2, spec, X, delta, y, np.random.default_rng(0))
+    assert np.isfinite(rec["mean"]) and rec["std"] >= 0
