@@ -29,6 +29,9 @@ def efficiency_table(data: dict) -> str:
             lines.append(f"| {m} | " + " | ".join("not available" for _ in budgets) + " | |")
             continue
         cells = [_cell(per[f"{b:g}"]) for b in budgets]
+        failed = per[f"{budgets[0]:g}"].get("failed_runs", 0)
+        if failed:
+            m = f"{m} ({failed} of {seeds} runs failed, left out)"
         nreal = per[f"{budgets[-1]:g}"].get("median_n_real")
         lines.append(f"| {m} | " + " | ".join(cells) + f" | {'-' if nreal is None else f'{nreal:g}'} |")
     secs = {}

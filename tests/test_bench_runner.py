@@ -102,3 +102,25 @@ def test_cli_user_problem_and_bad_input(tmp_path):
 def test_speed_timer_runs_on_random_search():
     row = time_ask(2, 20, method="random", repeats=2)
     assert row["n"] == 20 and len(row["ask_seconds"]) == 2 and row["median_ask_seconds"] > 0
+
+
+def test_a_failing_method_run_is_recorded_and_left_out(tmp_path, monkeypatch):
+    import mfgait.study.study as mod
+
+    real_propose = mod.propose
+    calls = {"n": 0}
+
+    def flaky(method, *args):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise np.linalg.LinAlgError("Matrix is not positive definite")
+        return real_propose(method, *args)
+
+    monkeypatch.setattr(mod, "propose", flaky)
+    res = run_benchmark(BUILTIN["forrester"](), ["random"], [0, 1], 15.0, tmp_path, progress=None)
+    bad, good = res["runs"]
+    assert "LinAlgError" in bad["error"] and len(bad["trace"]) == 4  # 2 initial + 2 proposals, then the failure
+    assert good["error"] is None
+    entry = res["summary"]["random"]["15"]
+    assert entry["n"] == 1 and entry["failed_runs"] == 1
+    assert entry["median"] == pytest.approx(good["trace"][-1]["regret"])

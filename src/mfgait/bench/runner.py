@@ -7,6 +7,8 @@ Protocol (the same for every method):
   ``init_sim`` uniform sim points. The initial design's cost counts towards the budget.
 - then ``ask``/``tell`` until the study's stop rule ``max_cost = budget`` fires (the last trial may
   overshoot the budget by less than one real cost; traces record the actual cumulative cost).
+- a run in which the method raises (a numerical failure) is kept with its partial trace and its
+  ``error``; the summary leaves it out and reports the number of failed runs.
 - after every tell the trace records cumulative cost, numbers of real and sim evaluations, the
   recommendation from the data so far and its inference regret ``f_real(x_rec) - optimum``. The
   recommendation is the study's: :func:`mfgait.bo.recommend` (minimizer of the real posterior mean)
@@ -28,7 +30,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from mfgait.bo import METHODS, ModelSpec, StopRule
-from mfgait.errors import ConfigError
+from mfgait.errors import ConfigError, MfgaitError
 from mfgait.study import Study
 
 SIM_METHODS = ("mfes",)
@@ -97,6 +99,38 @@ def run_one(
 
     t_start = time.perf_counter()
     ask_seconds: list[float] = []
+    error = None
+    try:
+        _loop(study, problem, trace, ask_seconds, set_recommendation, costs, optimum, budget, progress, label,
+              method, seed, t_start)
+    except (NotImplementedError, MfgaitError):  # not built yet / the user's problem is at fault
+        study.close()
+        raise
+    except Exception as exc:  # a numerical failure of a method: recorded with the run, reported in the table
+        error = f"{type(exc).__name__}: {exc}"
+        if progress is not None:
+            print(f"  {label}{method} seed {seed}: FAILED after {len(trace)} evaluations: {error}", file=progress,
+                  flush=True)
+    if trace and error is None:
+        set_recommendation(trace[-1], study.recommend())
+    stop_reason = study.stop_reason
+    study.close()
+    seconds = time.perf_counter() - t_start
+    if progress is not None and error is None:
+        last = trace[-1] if trace else {}
+        reg = last.get("regret")
+        print(f"  {label}{method} seed {seed}: done, cost {last.get('cost', 0):g}, {last.get('n_real', 0)} real, "
+              f"regret {'n/a' if reg is None else f'{reg:.4g}'}, {seconds:.1f} s", file=progress, flush=True)
+    return {
+        "method": method, "seed": seed, "db": str(path), "seconds": seconds,
+        "median_ask_seconds": float(np.median(ask_seconds)) if ask_seconds else None,
+        "stop_reason": stop_reason, "error": error, "trace": trace,
+    }
+
+
+def _loop(study: Study, problem: Any, trace: list[dict], ask_seconds: list[float], set_recommendation: Any,
+          costs: dict[str, float], optimum: float | None, budget: float, progress: TextIO | None, label: str,
+          method: str, seed: int, t_start: float) -> None:
     cum_cost, n_real, n_sim, best_real = 0.0, 0, 0, math.inf
     while study.should_stop() is None:
         t0 = time.perf_counter()
@@ -125,21 +159,6 @@ def run_one(
         if progress is not None and trial.origin == "proposed" and len(trace) % 10 == 0:
             print(f"  {label}{method} seed {seed}: cost {cum_cost:g}/{budget:g}, {n_real} real, "
                   f"{time.perf_counter() - t_start:.0f} s", file=progress, flush=True)
-    if trace:
-        set_recommendation(trace[-1], study.recommend())
-    stop_reason = study.stop_reason
-    study.close()
-    seconds = time.perf_counter() - t_start
-    if progress is not None:
-        last = trace[-1] if trace else {}
-        reg = last.get("regret")
-        print(f"  {label}{method} seed {seed}: done, cost {cum_cost:g}, {n_real} real, regret "
-              f"{'n/a' if reg is None else f'{reg:.4g}'}, {seconds:.1f} s", file=progress, flush=True)
-    return {
-        "method": method, "seed": seed, "db": str(path), "seconds": seconds,
-        "median_ask_seconds": float(np.median(ask_seconds)) if ask_seconds else None,
-        "stop_reason": stop_reason, "trace": trace,
-    }
 
 
 def value_at_budget(trace: list[dict], budget: float, key: str = "regret") -> float | None:
@@ -157,14 +176,15 @@ def summarize(runs: list[dict], methods: Sequence[str], budgets: Sequence[float]
     """Median and quartiles of inference regret (and median n_real) per method at each budget."""
     out: dict = {}
     for m in methods:
-        mruns = [r for r in runs if r["method"] == m]
+        failed = sum(1 for r in runs if r["method"] == m and r.get("error"))
+        mruns = [r for r in runs if r["method"] == m and not r.get("error")]
         out[m] = {}
         for b in budgets:
             vals = [value_at_budget(r["trace"], b) for r in mruns]
             vals = [v for v in vals if v is not None]
             nreal = [value_at_budget(r["trace"], b, "n_real") for r in mruns]
             nreal = [v for v in nreal if v is not None]
-            entry: dict[str, Any] = {"n": len(vals)}
+            entry: dict[str, Any] = {"n": len(vals), "failed_runs": failed}
             if vals:
                 q25, q50, q75 = np.percentile(vals, [25, 50, 75])
                 entry.update(median=float(q50), q25=float(q25), q75=float(q75))
@@ -178,7 +198,8 @@ def format_table(summary: dict, budgets: Sequence[float], title: str = "") -> st
     head = ["method"] + [f"cost {b:g}" for b in budgets]
     rows = [head]
     for m, per in summary.items():
-        row = [m]
+        failed = per[f"{budgets[0]:g}"].get("failed_runs", 0) if budgets else 0
+        row = [m + (f" ({failed} runs failed)" if failed else "")]
         for b in budgets:
             e = per[f"{b:g}"]
             if "median" not in e:

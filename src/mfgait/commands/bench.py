@@ -82,6 +82,21 @@ def _options(items: list[str]) -> dict:
     return out
 
 
+def _code_version() -> dict:
+    """The git commit of the source tree and whether src/ has uncommitted changes (for the record)."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[3]
+    try:
+        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
+                                timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "src"], capture_output=True,
+                               text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return {}
+    return {"commit": commit or None, "uncommitted_src_changes": bool(dirty)}
+
+
 def _write_json(path: Path | None, result: dict) -> None:
     if path is None:
         return
@@ -101,7 +116,8 @@ def run(args: argparse.Namespace) -> int:
 
         opts = {"n_representers": 50, **options}
         result = run_speed(repeats=max(1, args.repeats), options=opts, progress=progress)
-        result["command"] = "mfgait " + " ".join(sys.argv[1:]) if sys.argv[1:2] == ["bench"] else None
+        result["command"] = " ".join(["mfgait", *sys.argv[1:]])
+        result["code"] = _code_version()
         _write_json(args.json, result)
         print(format_speed(result))
         return 0
@@ -122,6 +138,8 @@ def run(args: argparse.Namespace) -> int:
               f"budget {args.budget:g}, costs {problem.costs}", file=progress, flush=True)
     result = run_benchmark(problem, args.methods, list(range(args.seeds)), args.budget, args.workdir,
                            args.init_real, args.init_sim, options, progress=progress, problem_name=args.problem)
+    result["command"] = " ".join(["mfgait", *sys.argv[1:]])
+    result["code"] = _code_version()
     _write_json(args.json, result)
     if getattr(problem, "optimum", None) is None:
         print("(the problem has no 'optimum': regret is not available; see rec_value in the JSON)")
