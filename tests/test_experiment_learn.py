@@ -304,3 +304,9 @@ def test_learn_command_reports_bad_input_in_one_line(tmp_path, capsys):
                     '[sources]\nsim = 1\nreal = 2\n')
     assert main(["learn", str(good), "--study", str(notdb)]) == 2
     assert "not an mfgait study" in capsys.readouterr().err
+
+
+def test_a_dying_sim_worker_is_a_clear_error():
+    with SimBatch("mfgait.experiment.toy:crashing_runner", "sim", {}, {}, "sagittal", workers=2) as sim:
+        with pytest.raises(BackendError, match="simulation worker process died.*rerun"):
+            sim.run({"FootAngleY.P": 1.0}, [1, 2])

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from mfgait.errors import BackendError
 from mfgait.robot.outcome import TrialFunction, TrialOutcome, build_trial_function
 
 _WORKER_FN: TrialFunction | None = None
@@ -91,8 +92,15 @@ class SimBatch:
                 o.seed = s
                 outs.append(o)
             return outs
-        futures = [self._pool.submit(_run_in_worker, gains, s) for s in seeds]
-        return [f.result() for f in futures]
+        try:
+            futures = [self._pool.submit(_run_in_worker, gains, s) for s in seeds]
+            return [f.result() for f in futures]
+        except cf.process.BrokenProcessPool as exc:
+            self._pool = None
+            raise BackendError(
+                f"a simulation worker process died ({exc}); the trial stays pending: rerun the same command to "
+                "resume, or use --workers 1 to run the simulation in the main process"
+            ) from None
 
     def close(self) -> None:
         if self._pool is not None:

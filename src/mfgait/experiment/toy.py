@@ -45,3 +45,14 @@ def toy_runner(world: str, overrides: dict[str, Any], protocol: dict[str, float]
                             distance=1.0, seed=seed)
 
     return trial
+
+
+def crashing_runner(world: str, overrides: dict[str, Any], protocol: dict[str, float], plane: str) -> TrialFunction:
+    """A trial function whose process dies (as a simulator crash would), for tests of the worker pool."""
+
+    def trial(gains: dict[str, float], seed: int) -> TrialOutcome:
+        import os
+
+        os._exit(3)
+
+    return trial
