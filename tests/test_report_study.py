@@ -313,3 +313,25 @@ def test_report_on_a_4d_study_draws_query_pairs(tmp_path):
     w, h = _valid_png(rep.figures["queries"])
     assert w > 300 and h > 300
     assert rep.summary["complete_per_source"] == {"sim": 4, "real": 2}
+
+
+def test_snapshot_uses_the_map_refit_when_the_spec_fits(tmp_path):
+    from mfgait.bo.propose import fitted_spec
+
+    path = tmp_path / "fit.db"
+    st = Study.create(path, {n: (0.0, 1.0) for n in NAMES}, {"sim": 1.0, "real": 3.0}, method="random",
+                      model={"fit": True, "mean_sim": 10.0})
+    rng = np.random.default_rng(0)
+    for k in range(8):
+        x = rng.uniform(0, 1, 2)
+        st.add_trial(dict(zip(NAMES, x, strict=True)), "real" if k % 2 else "sim", float(10 + 5 * x[0] ** 2 + k % 2))
+    st.close()
+    data = load_study_data(path)
+    snap = posterior_snapshot(data, 8, resolution=4)
+    X, delta, y = data.arrays()
+    fitted = fitted_spec(data.spec, data.bounds, X, delta, y)
+    assert fitted != data.spec  # the refit changed something
+    G0, G1 = np.meshgrid(snap.g0, snap.g1)
+    grid = np.column_stack([G0.ravel(), G1.ravel()])
+    m_fit, _ = fitted.build_gp(data.bounds).fit(X, delta, y).predict(grid, np.ones(len(grid), dtype=int))
+    np.testing.assert_allclose(snap.mean.ravel(), m_fit, rtol=1e-10)

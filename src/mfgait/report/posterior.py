@@ -65,6 +65,16 @@ def _predict_grid(gp, spec, X, delta, y, grid: np.ndarray) -> tuple[np.ndarray, 
     return np.asarray(mean, dtype=float), np.sqrt(np.maximum(np.asarray(var, dtype=float), 0.0))
 
 
+def model_spec_at(spec, bounds: np.ndarray, X: np.ndarray, delta: np.ndarray, y: np.ndarray):
+    """The hyperparameters the optimizer used with this history: the stored ones, or their MAP refit when
+    ``spec.fit`` (:func:`mfgait.bo.propose.fitted_spec`). The real-only posterior uses the same values."""
+    if getattr(spec, "fit", False) and len(y):
+        from mfgait.bo.propose import fitted_spec
+
+        return fitted_spec(spec, bounds, X, delta, y)
+    return spec
+
+
 def stored_recommendation(data: StudyData, iteration: int) -> np.ndarray | None:
     """The recommendation the study stored from exactly ``iteration`` complete trials, if any.
 
@@ -88,11 +98,12 @@ def posterior_snapshot(data: StudyData, iteration: int, resolution: int = 35) ->
     G0, G1 = np.meshgrid(g0, g1)
     grid = np.column_stack([G0.ravel(), G1.ravel()])
     X, delta, y = data.arrays(iteration)
-    gp = build_gp(data.spec, b)
-    mean, std = _predict_grid(gp, data.spec, X, delta, y, grid)
+    spec = model_spec_at(data.spec, b, X, delta, y)
+    gp = build_gp(spec, b)
+    mean, std = _predict_grid(gp, spec, X, delta, y, grid)
     real = delta == 1
-    gp_r = build_gp(data.spec, b)
-    mean_r, std_r = _predict_grid(gp_r, data.spec, X[real], delta[real], y[real], grid)
+    gp_r = build_gp(spec, b)
+    mean_r, std_r = _predict_grid(gp_r, spec, X[real], delta[real], y[real], grid)
     rec = stored_recommendation(data, iteration)
     shape = (resolution, resolution)
     return PosteriorSnapshot(
