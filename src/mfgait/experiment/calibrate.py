@@ -154,6 +154,7 @@ def run_calibration(
             seed=trial_seed(cfg.seed, CALIBRATE_STREAM, 1000 + k), protocol=_protocol(cfg),
             predicted_sim=(float(np.mean(cal.sim)), float(np.std(cal.sim))) if cal.sim else None,
             penalty=nu, n_real_done=len(cal.real), max_real=c.real_evals,
+            title=f"calibration: real experiment {len(cal.real) + 1} of {c.real_evals} at the default gains",
         )
         k += 1
         try:

@@ -28,6 +28,7 @@ class RealRequest:
     penalty: float = 0.0
     n_real_done: int = 0
     max_real: int | None = None
+    title: str | None = None  # shown instead of "real experiment #N" (e.g. by calibrate)
 
 
 @dataclass

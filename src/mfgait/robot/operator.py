@@ -105,7 +105,8 @@ class OperatorConsole:
     def _show(self, r: RealRequest) -> None:
         budget = f" of at most {r.max_real}" if r.max_real else ""
         self._say("")
-        self._say(f"=== real experiment #{r.number} (real experiments so far: {r.n_real_done}{budget}) ===")
+        title = r.title or f"real experiment #{r.number}"
+        self._say(f"=== {title} (real experiments so far: {r.n_real_done}{budget}) ===")
         width = max(len(k) for k in r.params) if r.params else 0
         for k, v in r.params.items():
             self._say(f"  {k:<{width}} = {v:.6g}")
