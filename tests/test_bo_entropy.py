@@ -127,3 +127,38 @@ def test_gauss_hermite_nodes_match_fine_quantiles() -> None:
         ref, got = fine.dH(cands, src), gh.dH(cands, src)
         top = ref > 0.2 * ref.max()
         assert np.all(np.abs(got[top] - ref[top]) < 0.02 * ref[top])
+
+
+@pytest.mark.parametrize("measure", ["ei", "pi"])
+def test_representers_follow_the_measure(measure: str) -> None:
+    # the base-measure correction assumes zb ~ EI (or PI) density: compare the empirical CDF in 1D
+    from mfgait.bo.entropy_search import incumbent_value, log_measure
+
+    rng = np.random.default_rng(0)
+    X = rng.random((6, 1))
+    gp = MultiFidelityGP(RQ([0.1], 1.0, 0.25), RQ([0.1], 0.5, 0.25), noise_sim=0.05, noise_real=0.05)
+    gp.fit(X, np.ones(6), np.sin(8 * X[:, 0]))
+    b = np.array([[0.0, 1.0]])
+    Z = np.concatenate([sample_representers(gp, b, 50, np.random.default_rng(s), measure)[0][:, 0] for s in range(30)])
+    G = np.linspace(0.0, 1.0, 4001)[:, None]
+    lw = log_measure(gp, G, measure, incumbent_value(gp))
+    w = np.exp(lw - lw.max())
+    cdf = np.cumsum(w) / w.sum()
+    ecdf = np.searchsorted(np.sort(Z), G[:, 0], side="right") / Z.size
+    assert np.abs(ecdf - cdf).max() < 0.05
+    uniform_cdf = G[:, 0]
+    assert np.abs(uniform_cdf - cdf).max() > 0.15  # the measure is far from uniform, so the check has teeth
+
+
+def test_taylor_and_fixed_sites_agree_for_small_innovations() -> None:
+    data = _data(3)
+    gp = _make_gp().fit(*data)
+    rng = np.random.default_rng(6)
+    zb, lmb = sample_representers(gp, BOUNDS, 25, rng)
+    es = EntropySearch(gp, zb, lmb)
+    tay = EntropySearch(gp, zb, lmb, ep_result=es.ep, method="taylor")
+    L = es.innovation(rng.random((5, D)), 1)
+    for scale in (1e-2, 1e-3):
+        a, b = es.dH_from_innovation(scale * L), tay.dH_from_innovation(scale * L)
+        assert np.all(np.abs(a - b) <= 20 * scale * np.abs(a))  # differ at third order in L
+        assert np.all(a > 0)
