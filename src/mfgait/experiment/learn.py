@@ -23,7 +23,7 @@ from mfgait.errors import AbortRequested, BackendError, ConfigError
 from mfgait.experiment import costing
 from mfgait.experiment.config import ExperimentConfig
 from mfgait.experiment.sim_eval import REAL_STREAM, SIM_STREAM, SimBatch, trial_seed
-from mfgait.robot.base import RealBackend, RealRequest
+from mfgait.robot.base import RealBackend, RealRequest, TrialFailed
 from mfgait.study import Study, Trial
 
 MAX_CONSECUTIVE_FAILURES = 3
@@ -245,8 +245,6 @@ class Learner:
         return self._evaluate_real(trial, rerun, t0)
 
     def _evaluate_real(self, trial: Trial, rerun: bool, t0: float) -> bool:
-        from mfgait.robot.command import TrialFailed
-
         request = RealRequest(
             number=trial.number,
             params=dict(trial.params),

@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+from mfgait.errors import BackendError
+
 RESULT_KINDS = ("cost", "fall", "skip")
 
 
@@ -49,6 +51,10 @@ class RealResult:
     @property
     def fell(self) -> bool:
         return self.kind == "fall"
+
+
+class TrialFailed(BackendError):
+    """A backend could not evaluate this trial (the trial is marked failed with this reason; learning goes on)."""
 
 
 class RealBackend(Protocol):

@@ -24,7 +24,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from mfgait.errors import BackendError, MfgaitError
-from mfgait.robot.base import RealRequest, RealResult
+from mfgait.robot.base import RealRequest, RealResult, TrialFailed
 
 FALL_EXIT_STATUS = 10
 
@@ -35,10 +35,6 @@ def _default_log_coster(path: Path, plane: str) -> tuple[float, dict]:
     from mfgait.robot.logcost import cost_of_log_file
 
     return cost_of_log_file(path, plane)
-
-
-class TrialFailed(BackendError):
-    """The external command failed for this trial (the trial is marked failed with this reason)."""
 
 
 class CommandBackend:
