@@ -93,6 +93,12 @@ def test_es_dH_selected_is_the_max_over_candidates() -> None:
     assert p.info["dH_selected"] >= 0.98 * es.dH(U, 1).max()
 
 
+def test_mfes_without_sim_source_is_real_only() -> None:
+    X, delta, y = _history(0, 4, seed=2)
+    p = propose("mfes", B2, {"real": 2.0}, _spec(), X, delta, y, np.random.default_rng(0), FAST)
+    assert p.source == "real" and p.info["acq"]["sim"] is None and p.info["dH"]["sim"] is None
+
+
 def test_no_data_first_proposal() -> None:
     empty = (np.zeros((0, 2)), np.zeros(0, dtype=int), np.zeros(0))
     for method in ("mfes", "es", "ei"):
@@ -128,7 +134,7 @@ def test_recommend_without_real_data() -> None:
 
 @pytest.mark.parametrize(
     "method,costs",
-    [("bogus", {"sim": 1, "real": 1}), ("mfes", {"real": 1.0}), ("mfes", {"sim": 0.0, "real": 1.0})],
+    [("bogus", {"sim": 1, "real": 1}), ("mfes", {"sim": 1.0}), ("mfes", {"sim": 0.0, "real": 1.0})],
 )
 def test_bad_input_raises_mfgait_error(method: str, costs: dict) -> None:
     X, delta, y = _history(3, 1)

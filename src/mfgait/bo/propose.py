@@ -164,8 +164,13 @@ def _propose(
         real = delta == 1
         x = random_search_step(bounds, X[real], y[real], rng, rho=float(options.get("rho", 0.125)))
         return Proposal(x=x, source="real", info={"acq": None, "dH": None, "dH_selected": None, "method": method})
-    sources = ("sim", "real") if method == "mfes" else ("real",)
-    u = _check_costs(costs, sources) if method == "mfes" else {"real": 1.0}
+    if method == "mfes":
+        if "real" not in costs:
+            raise ConfigError(f"costs must give a cost for source 'real', got keys {sorted(costs)}")
+        sources = tuple(src for src in SOURCES if src in costs)  # without "sim": ES on the real source
+        u = _check_costs(costs, sources)
+    else:
+        sources, u = ("real",), {"real": 1.0}
     used = fitted_spec(spec, bounds, X, delta, y)
     gp = used.build_gp(bounds).fit(X, delta, y)
     timing = {"fit": time.perf_counter() - t0}
