@@ -10,10 +10,12 @@ One :class:`EntropySearch` object is built per proposal from a fitted :class:`Mu
 3. an observation ``y_i(x)`` from source i (noise ``sigma_i``) moves the belief at ``zb`` to
    ``N(mu + L w, Sigma - L L^T)``, ``w ~ N(0, 1)``, with the innovation
    ``L_i = Cov(f_real(zb), y_i(x)) / sqrt(Var f_i(x) + sigma_i^2)`` (the *noisy* predictive std of
-   that source). The new ``log p_min`` follows from the EP derivatives by a second-order expansion,
-   ``log Z_k + g_k.L w + (w^2 - 1)/2 L^T H_k L - (g_k.L)^2 / 2`` (the Sigma term is
-   ``tr(dlogZ/dSigma (-L L^T))``), renormalized per w; ``w`` runs over fixed normal quantiles
-   (common random numbers across all candidates and both sources);
+   that source). The new ``log p_min`` is the EP ``log Z_k`` re-evaluated at the new belief with
+   the EP sites held fixed (closed form, the default), or, as in the reference code, the
+   second-order expansion ``log Z_k + g_k.L w + (w^2 - 1)/2 L^T H_k L - (g_k.L)^2 / 2`` in the EP
+   derivatives (``-(g.L)^2/2 - L^T H L/2`` is ``tr(dlogZ/dSigma (-L L^T))``); renormalized per w.
+   ``w`` runs over fixed nodes (Gauss-Hermite by default, or equally spaced quantiles as in the
+   reference), the same for all candidates and both sources (common random numbers);
 4. ``dH(x, i) = H - E_w[H_new]`` (positive = information gained) for many candidates at once.
 """
 
