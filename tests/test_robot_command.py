@@ -106,3 +106,51 @@ def test_stale_log_is_not_read_back(tmp_path, script):
     with pytest.raises(TrialFailed, match="wrote no log"):
         backend(tmp_path, script).run(request(gains={"ArmAngleY.P": 7.0}))
     assert not stale.exists()
+
+
+ANGLES_SCRIPT = r'''
+import json, sys
+import numpy as np
+from mfgait.gait.trial_log import TrialLog
+doc = json.load(open(sys.argv[-1]))
+t = 0.01 * np.arange(1, 401)
+pitch = 0.05 * np.sin(2 * np.pi * t) + doc["params"]["FootAngleY.P"] * 0.02
+z = np.zeros_like(t)
+TrialLog(t=t, fused_pitch=pitch, fused_roll=z, exp_pitch=z, exp_roll=z).save_csv(doc["log_path"])
+'''
+
+
+def test_learn_with_the_command_backend_costs_the_log_with_mfgait_cost(tmp_path):
+    """End to end: the default log coster (mfgait.cost.read_log + log_integral) and the stored value."""
+    import io
+    import math
+
+    from mfgait.cost import log_file_integral
+    from mfgait.experiment.config import parse_config
+    from mfgait.experiment.learn import learn, open_study
+    from mfgait.study import Study
+
+    script = tmp_path / "robot.py"
+    script.write_text(ANGLES_SCRIPT)
+    data = {
+        "experiment": {"name": "cmd"},
+        "parameters": {"FootAngleY.P": [0.0, 2.0], "FootAngleY.D": [0.0, 2.0]},
+        "sim": {"runner": "mfgait.experiment.toy:toy_runner", "workers": 1},
+        "real": {"backend": "command", "command": [sys.executable, str(script)], "timeout": 60},
+        "sources": {"sim": 1.0, "real": 3.0},
+        "cost": {"s": 0.027, "gamma": 12.0, "psi_j": 0.089},
+        "model": {"mu_sim": 0.02, "mu_eps": 0.03},
+        "stop": {"eps_kld": "none", "max_iter": 1, "max_real": 1},
+    }
+    cfg = parse_config(data, tmp_path / "cmd.toml")
+    study, _ = open_study(cfg, tmp_path / "cmd.db", "mfes")
+    study.enqueue({"FootAngleY.P": 1.0, "FootAngleY.D": 0.5}, "real")
+    study.close()
+    learn(cfg, tmp_path / "cmd.db", "mfes", out=io.StringIO())
+    trial = Study.load(tmp_path / "cmd.db").trials[0]
+    log_path = Path(trial.user_attrs["log_path"])
+    assert log_path.parent == tmp_path / "cmd-trials"
+    integral = log_file_integral(log_path, "sagittal")
+    nu = 0.027 / (1 + math.exp(-12.0 * (math.hypot(1.0, 0.5) - 0.75 * math.hypot(2.0, 2.0))))
+    assert integral > 0
+    assert trial.value == pytest.approx(min(integral + nu, 0.02 + 0.03 + 0.089), rel=1e-12)
