@@ -145,3 +145,45 @@ def test_video_gif(tmp_path):
 
     with Image.open(path) as im:
         assert im.n_frames == len(rec.frames) >= 4
+
+
+def test_sensor_latency_delays_what_the_gait_sees():
+    quiet = {"imu_noise": 0.0, "imu_bias_std": 0.0}
+    trial = TrialConfig(settle=0.2, walk_in_place=0.6, walk_forward=0.0)
+    a = SimRunner("sim", world_overrides=quiet).run({}, seed=0, trial=trial).log
+    b = SimRunner("sim", world_overrides={**quiet, "sensor_latency": 2}).run({}, seed=0, trial=trial).log
+    # feedback off: the physics are identical, the gait sees the same angles two ticks later
+    np.testing.assert_array_equal(a.trunk_pos, b.trunk_pos)
+    np.testing.assert_allclose(b.fused_pitch[2:], a.fused_pitch[:-2], atol=1e-15)
+    np.testing.assert_allclose(b.fused_roll[2:], a.fused_roll[:-2], atol=1e-15)
+
+
+def test_push_direction_tilts_the_trunk_accordingly():
+    trial = TrialConfig(settle=0.2, walk_in_place=1.5, walk_forward=0.0)
+    dev = {}
+    for direction in (0.0, 180.0):
+        ov = {"push": {"force": 12.0, "time": 0.8, "duration": 0.15, "direction_deg": direction}}
+        log = SimRunner("sim", world_overrides=ov).run({}, seed=0, trial=trial).log
+        k0, k1 = 80, 120  # the 0.4 s after the push starts
+        dev[direction] = float(np.mean(log.dev_pitch[k0:k1]))
+    assert dev[0.0] > 0.02 > -0.02 > dev[180.0]  # pushed from behind: leans forward (fused pitch > 0)
+
+
+def test_obstacles_are_in_the_world_and_touched():
+    ov = {"obstacles": [{"x": 0.25, "y": 0.0, "sx": 0.02, "sy": 0.6, "height": 0.005}]}
+    r = SimRunner("sim", world_overrides=ov)
+    import mujoco
+
+    gid = mujoco.mj_name2id(r.model, mujoco.mjtObj.mjOBJ_GEOM, "obstacle0")
+    assert gid >= 0 and r.model.geom_contype[gid] == 1
+
+    class Touch:
+        hit = False
+
+        def frame(self, m, d):
+            for k in range(d.ncon):
+                if gid in (d.contact[k].geom1, d.contact[k].geom2):
+                    Touch.hit = True
+
+    r.run(DEFAULT_GAINS, seed=0, trial=TrialConfig(settle=0.2, walk_in_place=1.0, walk_forward=3.5), recorder=Touch())
+    assert Touch.hit
