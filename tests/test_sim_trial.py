@@ -187,3 +187,31 @@ def test_obstacles_are_in_the_world_and_touched():
 
     r.run(DEFAULT_GAINS, seed=0, trial=TrialConfig(settle=0.2, walk_in_place=1.0, walk_forward=3.5), recorder=Touch())
     assert Touch.hit
+
+
+def test_cli_scan_writes_figure_and_csv(tmp_path, capsys):
+    out = tmp_path / "scan.png"
+    rc = main(["sim", "scan", "--gain", "FootAngleY.P", "--gain", "FootAngleY.D", "--range", "FootAngleY.D=0:1",
+               "--grid", "2", "--seeds", "1", "--world", "sim", "--world", "proxy", "--settle", "0.1",
+               "--walk-in-place", "0.3", "--walk-forward", "0.3", "--out", str(out)])
+    assert rc == 0
+    assert out.stat().st_size > 1000
+    import csv
+
+    rows = list(csv.DictReader(open(out.with_suffix(".csv"))))
+    assert len(rows) == 8 and {r["world"] for r in rows} == {"sim", "proxy"}
+    assert {float(r["FootAngleY.D"]) for r in rows} == {0.0, 1.0}
+    assert {float(r["FootAngleY.P"]) for r in rows} == {0.0, 2.0}
+    assert all(float(r["cost_mean"]) >= 0 for r in rows)
+
+
+def test_cli_trial_world_config_file(tmp_path, capsys):
+    cfg = tmp_path / "w.toml"
+    cfg.write_text("[world]\nfoot_friction = 0.7\nsensor_latency = 1\n")
+    out = tmp_path / "t.json"
+    rc = main(["sim", "trial", "--world", "proxy", "--world-config", str(cfg), "--settle", "0.1",
+               "--walk-in-place", "0.3", "--walk-forward", "0.2", "--json", str(out)])
+    assert rc == 0 and json.loads(out.read_text())["world"] == "proxy"
+    cfg.write_text("[world]\nfoot_fiction = 0.7\n")
+    assert main(["sim", "trial", "--world-config", str(cfg)]) == 2
+    assert "foot_fiction" in capsys.readouterr().err
