@@ -65,8 +65,8 @@ class TrialConfig:
             v = getattr(self, n)
             if not (isinstance(v, int | float) and math.isfinite(v) and 0 <= v <= 600):
                 raise ConfigError(f"{source}: trial duration {n} must be in [0, 600] s, got {v!r}")
-        if self.walk_in_place + self.walk_forward <= 0:
-            raise ConfigError(f"{source}: walk_in_place + walk_forward must be > 0 s, got "
+        if self.walk_in_place + self.walk_forward < 0.1:
+            raise ConfigError(f"{source}: walk_in_place + walk_forward must be >= 0.1 s, got "
                               f"{self.walk_in_place!r} + {self.walk_forward!r}")
         for n in ("gcv_x", "gcv_y", "gcv_z"):
             v = getattr(self, n)
