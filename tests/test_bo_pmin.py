@@ -62,3 +62,15 @@ def test_ep_derivatives_match_finite_differences() -> None:
     e[2] = h
     fd = (joint_min(mu + e, S, **kw).logP - joint_min(mu - e, S, **kw).logP) / (2 * h)
     assert np.allclose(fd, jm.dlogPdMu()[:, 2], rtol=1e-5, atol=1e-6)
+
+
+def test_duplicated_point_is_continuous_with_near_duplicate() -> None:
+    # f_0 and f_1 identical (zero-variance difference): the tie factor is 1/2, as for a near-duplicate
+    mu = np.array([0.0, 0.0, 0.5])
+    S = np.array([[1.0, 1.0, 0.3], [1.0, 1.0, 0.3], [0.3, 0.3, 1.0]])
+    p_dup = joint_min(mu, S).p
+    p_near = joint_min(mu, S + np.diag([1e-8, 1e-8, 0.0])).p
+    assert np.allclose(p_dup, p_near, atol=1e-4)
+    assert p_dup[0] == pytest.approx(p_dup[1])
+    p_mc = pmin_monte_carlo(mu, S + 1e-9 * np.eye(3), 100_000, np.random.default_rng(0))
+    assert 0.5 * np.abs(p_dup - p_mc).sum() < 0.05

@@ -139,6 +139,12 @@ def joint_min(mu: np.ndarray, Sigma: np.ndarray, max_sweeps: int = 50, tol: floa
             MP[:, j] = mp + dmp
             logS = lP - 0.5 * np.log1p(-beta) + 0.5 * e / (e + z)
             LS[:, j] = np.where(ok, logS, LS[:, j])
+            # degenerate direction (f_j - f_k has zero variance, e.g. duplicated points): the factor is
+            # the constant [cM > 0], with 1/2 for a tie; no site
+            scale = 1e-12 * (V[:, j, j] + Vkk) + 1e-300
+            degen = active & ~bad & (cVc <= scale) & (P[:, j] == 0.0)
+            if np.any(degen):
+                LS[degen, j] = log_ndtr(cM[degen] / np.sqrt(scale[degen]))
             # scale-free site change: precision in units of the cavity variance, precision-mean of its std
             with np.errstate(invalid="ignore"):
                 rel = np.abs(dp) * cVnic + np.abs(dmp) * sq
