@@ -109,7 +109,11 @@ class SimRunner:
 
     def __init__(self, world: str | WorldConfig = "sim", gait: GaitConfig | None = None,
                  feedback: FeedbackConfig | None = None, expected: ExpectedAngles | None = None,
-                 world_overrides: dict[str, Any] | None = None) -> None:
+                 world_overrides: dict[str, Any] | None = None, evaluate_sensors: bool = False) -> None:
+        """``evaluate_sensors=False`` (default) switches MuJoCo's sensor stage off for speed: the gait reads the
+        trunk orientation from ``data.xquat``, which equals the IMU ``framequat`` sensor exactly (the site is
+        aligned with the trunk and both come from the last forward pass); gyro and accelerometer are then
+        not updated in ``data.sensordata``."""
         self.world = get_world(world, world_overrides)
         self.world.validate()
         self.gait_config = gait or GaitConfig()
@@ -122,6 +126,9 @@ class SimRunner:
         if list(idx.actuator) != list(range(len(JOINT_NAMES))):
             raise RuntimeError("actuator order of the model does not match JOINT_NAMES")
         self.nstep = max(1, int(round(CONTROL_DT / m.opt.timestep)))
+        self.evaluate_sensors = evaluate_sensors
+        if not evaluate_sensors:
+            m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         # systematic world properties (fixed for all trials of this world)
         self.engine = GaitEngine(self.gait_config, CONTROL_DT)
         for a, (kfull, eff) in enumerate(zip(KP_FULL, self.engine.efforts, strict=True)):
@@ -184,7 +191,6 @@ class SimRunner:
         act_q: deque[list[float]] = deque(maxlen=w.actuation_latency + 1)
         backlash = w.servo_backlash
         qadr = idx.qpos
-        qa = idx.quat_adr
         push = w.push
         if push is not None:
             p0 = int(round(push.time / CONTROL_DT))
@@ -209,14 +215,17 @@ class SimRunner:
         fell = False
         fall_time = None
         asin = math.asin
-        sensordata = d.sensordata
+        if self.evaluate_sensors:
+            quat, qa = d.sensordata, idx.quat_adr
+        else:
+            quat, qa = d.xquat[idx.trunk], 0
         qpos = d.qpos
         eng.set_command(0.0, 0.0, 0.0, walk=True)
         k = 0
         for k in range(n):
             if k == fwd_tick:
                 eng.set_command(trial.gcv_x, trial.gcv_y, trial.gcv_z, walk=True)
-            qw, qx, qy, qz = sensordata[qa], sensordata[qa + 1], sensordata[qa + 2], sensordata[qa + 3]
+            qw, qx, qy, qz = quat[qa], quat[qa + 1], quat[qa + 2], quat[qa + 3]
             sp = 2.0 * (qw * qy - qx * qz)
             sr = 2.0 * (qw * qx + qy * qz)
             nz = noise[k]
