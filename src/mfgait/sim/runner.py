@@ -190,6 +190,7 @@ class SimRunner:
         sens_q: deque[tuple[float, float]] = deque(maxlen=w.sensor_latency + 1)
         act_q: deque[list[float]] = deque(maxlen=w.actuation_latency + 1)
         backlash = w.servo_backlash
+        has_offsets = any(o != 0.0 for o in offsets)
         qadr = idx.qpos
         push = w.push
         if push is not None:
@@ -248,8 +249,10 @@ class SimRunner:
                     else:
                         ctrl.append(qj)
                 d.ctrl[:] = ctrl
-            else:
+            elif has_offsets:
                 d.ctrl[:] = [tj + oj for tj, oj in zip(target, offsets, strict=True)]
+            else:
+                d.ctrl[:] = target
             if p0 <= k < p1:
                 d.xfrc_applied[idx.trunk, 0:3] = pforce
             elif k == p1:
