@@ -162,3 +162,29 @@ def test_taylor_and_fixed_sites_agree_for_small_innovations() -> None:
         a, b = es.dH_from_innovation(scale * L), tay.dH_from_innovation(scale * L)
         assert np.all(np.abs(a - b) <= 20 * scale * np.abs(a))  # differ at third order in L
         assert np.all(a > 0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("src", [0, 1])
+def test_expected_dH_matches_brute_force_full_size(src: int) -> None:
+    """50 representer points in 4D, the most informative of 550 candidates, 32 exact fantasies."""
+    from mfgait.bo import ModelSpec
+    from mfgait.bo.timing import synthetic_history
+
+    b, X, dl, y = synthetic_history(30, 4, seed=1)
+    spec = ModelSpec(lengthscales=[0.3] * 4, std_sim=6, std_err=4, noise_sim=0.1, noise_real=0.5)
+    gp = spec.build_gp(b).fit(X, dl, y)
+    zb, lmb = sample_representers(gp, b, 50, np.random.default_rng(0))
+    es = EntropySearch(gp, zb, lmb, n_w=32)
+    C = np.vstack([np.random.default_rng(1).random((500, 4)), zb])
+    dh = es.dH(C, src)
+    x = C[int(np.argmax(dh))]
+    m, v = gp.predict(x[None], np.array([src]), include_noise=True)
+    nodes, weights = normal_nodes(32)
+    Hs = []
+    for w in nodes:
+        g2 = spec.build_gp(b).fit(np.vstack([X, x[None]]), np.r_[dl, src], np.r_[y, m[0] + np.sqrt(v[0]) * w])
+        mu, S = g2.predict(zb, np.ones(50), full_cov=True)
+        Hs.append(entropy(joint_min(mu, S).logP, lmb))
+    ref = es.H - float(np.dot(weights, Hs))
+    assert abs(dh.max() - ref) < 0.10 * ref
