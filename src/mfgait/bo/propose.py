@@ -21,6 +21,7 @@ the KLD stop rule; True).
 from __future__ import annotations
 
 import contextlib
+import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -153,8 +154,6 @@ def _propose(
     rng: np.random.Generator,
     options: dict | None,
 ) -> Proposal:
-    import time
-
     t0 = time.perf_counter()
     options = dict(options or {})
     if method not in METHODS:
