@@ -108,9 +108,14 @@ class MultiFidelityKernel:
     def __call__(self, A: np.ndarray, da: np.ndarray, B: np.ndarray, db: np.ndarray) -> np.ndarray:
         da = np.asarray(da, dtype=float).reshape(-1)
         db = np.asarray(db, dtype=float).reshape(-1)
-        K = self.kernel_sim(A, B)
-        if np.any(da) and np.any(db):
-            K = K + np.outer(da, db) * self.kernel_err(A, B)
+        ks, ke = self.kernel_sim, self.kernel_err
+        both = bool(np.any(da) and np.any(db))
+        if both and np.array_equal(ks.lengthscales, ke.lengthscales):  # one distance matrix for both parts
+            r2 = ks.sqdist(A, A if B is A else B)
+            return ks.variance * ks.profile(r2) + np.outer(da, db) * (ke.variance * ke.profile(r2))
+        K = ks(A, B)
+        if both:
+            K = K + np.outer(da, db) * ke(A, B)
         return K
 
     def diag(self, A: np.ndarray, da: np.ndarray) -> np.ndarray:
