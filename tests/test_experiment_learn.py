@@ -310,3 +310,24 @@ def test_a_dying_sim_worker_is_a_clear_error():
     with SimBatch("mfgait.experiment.toy:crashing_runner", "sim", {}, {}, "sagittal", workers=2) as sim:
         with pytest.raises(BackendError, match="simulation worker process died.*rerun"):
             sim.run({"FootAngleY.P": 1.0}, [1, 2])
+
+
+def test_simulation_only_run_with_entropy_search(tmp_path):
+    """[real] backend = "sim" with --method es: the KLD-stop setting of thesis Fig. 5.3."""
+    cfg = make_cfg(tmp_path, max_iter=3)
+    cfg.real.backend = "sim"
+    out = io.StringIO()
+    summary = learn(cfg, tmp_path / "es.db", "es", out=out)
+    study = Study.load(tmp_path / "es.db")
+    assert study.method == "es" and list(study.sources) == ["real"]
+    trials = study.trials
+    assert summary.iterations == 3 and all(t.source == "real" and t.state == "complete" for t in trials)
+    assert all(t.info.get("kld_raw") is not None and t.info.get("kld_filtered") is not None for t in trials)
+    for t in trials:  # the N-trial simulated cost, clipped with the real prior mean (30 - 10 + 25)
+        fn = toy_runner("sim", {}, {}, "sagittal")
+        outs = [fn(cfg.gains(t.params), trial_seed(cfg.seed, SIM_STREAM, t.number, k)) for k in range(3)]
+        jm = 45.0
+        th = list(t.params.values())
+        per = [jm - nu(th) if o.fell else o.cost for o in outs]
+        assert t.value == pytest.approx(min(np.mean(per) + nu(th), jm), rel=1e-12)
+        assert t.user_attrs["backend"] == "sim"

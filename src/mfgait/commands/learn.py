@@ -17,9 +17,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--study", type=Path, default=None,
                    help="study database (default: runs/<name>-<method>.db); created if missing, resumed if present")
     p.add_argument("--workers", type=int, default=None, help="simulation worker processes (default: [sim] workers)")
-    p.add_argument("--method", choices=("mfes", "random"), default=None,
-                   help="mfes (default from [experiment] method) or random (Random Search, Algorithm 1, rho 0.125, "
-                        "real source only)")
+    p.add_argument("--method", choices=("mfes", "random", "es"), default=None,
+                   help="mfes (default from [experiment] method); random (Random Search, Algorithm 1, rho 0.125, "
+                        "real source only); es (Entropy Search on the real source only; with [real] backend = "
+                        "\"sim\" a simulation-only run)")
     p.add_argument("--no-calibration", action="store_true",
                    help="ignore <config>.calibration.toml and use the config's [model] values")
     p.add_argument("--report", type=Path, default=None, metavar="DIR",

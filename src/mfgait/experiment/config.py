@@ -28,10 +28,10 @@ TERMS = ("P", "I", "D")
 GAIN_NAMES = tuple(f"{a}{p}.{t}" for a in ACTIONS for p in ("X", "Y") for t in TERMS)
 _GAIN_RE = re.compile(r"^(ArmAngle|HipAngle|FootAngleCts|FootAngle|ComShift)([XY])\.([PID])$")
 
-BACKENDS = ("proxy", "operator", "command")
+BACKENDS = ("proxy", "operator", "command", "sim")
 AVERAGES = ("mean", "median")
 KERNELS = ("rq", "se")
-CONFIG_METHODS = ("mfes", "random")
+CONFIG_METHODS = ("mfes", "random", "es")
 CALIBRATION_KEYS = ("mu_sim", "mu_eps", "noise_sim", "noise_real", "s_tot")
 
 

@@ -34,11 +34,16 @@ def j_max(cfg: ExperimentConfig, source: str) -> float:
     return cost.j_max(mu, cfg.cost.psi_j)
 
 
-def sim_value(cfg: ExperimentConfig, params: dict[str, float], outcomes: list[TrialOutcome]) -> tuple[float, dict]:
-    """The simulation source's value (5.9/5.10 then 5.12) and what to store with it."""
+def sim_value(cfg: ExperimentConfig, params: dict[str, float], outcomes: list[TrialOutcome], source: str = "sim"
+              ) -> tuple[float, dict]:
+    """The simulation source's value (5.9/5.10 then 5.12) and what to store with it.
+
+    ``source="real"`` when the simulation stands in for the real source (``[real] backend = "sim"``): the
+    clip then uses the real source's prior mean.
+    """
     if not outcomes:
         raise ValueError("no simulated trial to average")
-    jm = j_max(cfg, "sim")
+    jm = j_max(cfg, source)
     nu = penalty(cfg, params)
     per = []
     for o in outcomes:

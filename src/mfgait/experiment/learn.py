@@ -55,12 +55,27 @@ def make_real_backend(cfg: ExperimentConfig, study_path: Path) -> RealBackend:
         from mfgait.robot.operator import OperatorConsole
 
         return OperatorConsole(j_max=lambda: costing.j_max(cfg, "real"))
+    if b == "sim":
+        return SimAsReal(make_sim_batch(cfg))
     if b == "command":
         from mfgait.robot.command import CommandBackend
 
         workdir = study_path.with_name(study_path.stem + "-trials")
         return CommandBackend(cfg.real.command or [], workdir, cfg.real.params_via, cfg.real.timeout)
     raise ConfigError(f"{cfg.path}: [real] backend = {b!r}: unknown")
+
+
+class SimAsReal:
+    """``[real] backend = "sim"``: the simulation source (N trials, averaged) stands in for the real one, for
+    simulation-only runs (e.g. the KLD stop of thesis Fig. 5.3 with ``--method es``)."""
+
+    name = "sim"
+
+    def __init__(self, batch: SimBatch) -> None:
+        self.batch = batch
+
+    def close(self) -> None:
+        self.batch.close()
 
 
 def study_options(cfg: ExperimentConfig, method: str) -> dict[str, Any]:
@@ -94,7 +109,7 @@ def open_study(cfg: ExperimentConfig, path: Path, method: str) -> tuple[Study, b
                               f"{diff[2]!r}; costs would not be comparable. Use --study to start another study")
         return study, False
     path.parent.mkdir(parents=True, exist_ok=True)
-    sources = {"real": cfg.costs["real"]} if method == "random" else dict(cfg.costs)
+    sources = {"real": cfg.costs["real"]} if method in ("random", "es") else dict(cfg.costs)
     study = Study.create(
         path,
         {p.name: (p.low, p.high) for p in cfg.parameters},
@@ -226,25 +241,33 @@ class Learner:
         if trial.source == "sim":
             if self.sim is None:
                 raise ConfigError("this study asks for simulations but no simulation source is set up")
-            gains = self.cfg.gains(trial.params)
-            seeds = [trial_seed(self.cfg.seed, SIM_STREAM, trial.number, k) for k in range(self.cfg.sim.trials)]
-            outcomes = self.sim.run(gains, seeds)
-            try:
-                value, attrs = costing.sim_value(self.cfg, trial.params, outcomes)
-            except ValueError as exc:  # e.g. a NaN cost: nothing wrong is stored, the trial fails
-                done = self.study.fail(trial, f"simulation: {exc}",
-                                       user_attrs={"runs": [o.to_dict() for o in outcomes], "rerun": rerun})
-                self.progress(done, f"FAILED: {exc}", time.perf_counter() - t0)
-                return False
-            attrs["rerun"] = rerun
-            attrs["seconds"] = time.perf_counter() - t0
-            done = self.study.tell(trial, value, user_attrs=attrs)
-            note = f"{attrs['falls']}/{len(outcomes)} fell" if attrs["falls"] else f"{len(outcomes)} runs"
-            self.progress(done, note, time.perf_counter() - t0)
-            return True
+            return self._evaluate_sim(trial, rerun, t0, self.sim, "sim")
         return self._evaluate_real(trial, rerun, t0)
 
+    def _evaluate_sim(self, trial: Trial, rerun: bool, t0: float, batch: SimBatch, source: str) -> bool:
+        gains = self.cfg.gains(trial.params)
+        seeds = [trial_seed(self.cfg.seed, SIM_STREAM, trial.number, k) for k in range(self.cfg.sim.trials)]
+        outcomes = batch.run(gains, seeds)
+        try:
+            value, attrs = costing.sim_value(self.cfg, trial.params, outcomes, source)
+        except ValueError as exc:  # e.g. a NaN cost: nothing wrong is stored, the trial fails
+            done = self.study.fail(trial, f"simulation: {exc}",
+                                   user_attrs={"runs": [o.to_dict() for o in outcomes], "rerun": rerun})
+            self.progress(done, f"FAILED: {exc}", time.perf_counter() - t0)
+            return False
+        attrs["rerun"] = rerun
+        attrs["seconds"] = time.perf_counter() - t0
+        if source == "real":
+            attrs["backend"] = "sim"
+            attrs["fell"] = bool(attrs["falls"])
+        done = self.study.tell(trial, value, user_attrs=attrs)
+        note = f"{attrs['falls']}/{len(outcomes)} fell" if attrs["falls"] else f"{len(outcomes)} runs"
+        self.progress(done, note, time.perf_counter() - t0)
+        return True
+
     def _evaluate_real(self, trial: Trial, rerun: bool, t0: float) -> bool:
+        if isinstance(self.real, SimAsReal):
+            return self._evaluate_sim(trial, rerun, t0, self.real.batch, "real")
         request = RealRequest(
             number=trial.number,
             params=dict(trial.params),
