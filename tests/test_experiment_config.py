@@ -188,5 +188,8 @@ def test_example_configs_are_valid():
             continue
         cfg = load_config(p)
         assert math.isfinite(cfg.cost.psi_j)
+        if cfg.real.backend == "sim":  # a simulation-only run: no real experiments to budget
+            assert cfg.method == "es"
+            continue
         d = len(cfg.parameters)
         assert cfg.stop.max_real is not None and cfg.stop.max_real <= (25 if d == 2 else 30)
