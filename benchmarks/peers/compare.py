@@ -368,7 +368,6 @@ def main(argv: list[str] | None = None) -> int:
             todo = [m for m in methods if (prob, m, seed) not in done]
             if todo:
                 tasks.append((prob, seed, todo))
-    print(f"compare: {len(tasks)} (problem, seed) tasks, methods {methods}", file=sys.stderr, flush=True)
 
     def collect(runs: list[dict]) -> None:
         data["runs"].extend(runs)
@@ -377,6 +376,7 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.speed_only:
         tasks = []
+    print(f"compare: {len(tasks)} (problem, seed) tasks, methods {methods}", file=sys.stderr, flush=True)
     import mfgait.bench.runner  # noqa: F401  (loaded before the workers fork: one version of the code for all)
     import mfgait.bo  # noqa: F401
 
