@@ -9,7 +9,11 @@ maximum-likelihood fits (scikit-learn) to a 64-point Sobol sample of the sim sou
 difference real - sim give the lengthscales (geometric mean of the two fits, clipped to at most the
 box width) and alpha (the sim fit's, at least 0.25); std_sim/mean_sim and std_err/mean_err are the
 sample std and mean of the sim values and of the differences; all rounded. The noise stds are small
-(the functions are deterministic): 1 % of the total signal std. The GP-prior
+(the functions are deterministic): 1 % of the total signal std.
+
+Exception: Forrester's fit gives alpha = 20 (nearly SE); with it the p_min EP of ``mfgait.bo`` failed
+(``LinAlgError`` in a Cholesky factorization, 1-D, 50 representers) in most runs, so Forrester uses
+the thesis default alpha = 0.25 (see benchmarks/RESULTS.md). The GP-prior
 problems use the generating hyperparameters of Marco's mfES example.
 """
 
@@ -87,7 +91,7 @@ def _spec(ls: list[float], alpha: float, std_sim: float, std_err: float, mean_si
 def forrester() -> Problem:
     return Problem(
         "forrester", [(0.0, 1.0)], fn.forrester_real, fn.forrester_sim, -6.020740055767083,
-        _spec([0.33], 20.0, 4.1, 3.1, 5.2, -4.8), argmin=[0.7572487144081974],
+        _spec([0.33], 0.25, 4.1, 3.1, 5.2, -4.8), argmin=[0.7572487144081974],
         description="Forrester, low fidelity 0.5 f + 10(x-0.5) + 5 with its minimum in the wrong basin",
     )
 
