@@ -1,4 +1,6 @@
-"""The ``mfgait`` command line.
+"""mfgait: learn humanoid gait feedback gains with Multi-Fidelity Entropy Search.
+
+The ``mfgait`` command line.
 
 The sub-commands live in :mod:`mfgait.commands`; this module wires them up and turns user errors
 (:class:`mfgait.errors.MfgaitError`) into a one-line message and exit status 2.
