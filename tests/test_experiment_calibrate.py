@@ -97,3 +97,24 @@ def test_calibrate_command(tmp_path, capsys):
     bad.write_text(CONFIG.replace("trials = 2", "trials = -2"))
     assert main(["calibrate", str(bad)]) == 2
     assert "[sim] trials = -2" in capsys.readouterr().err
+
+
+def test_calibrate_with_the_sim_as_real_source(tmp_path):
+    """[real] backend = "sim": the "real" evaluations are N-trial sim evaluations on their own seeds."""
+    path = tmp_path / "cal.toml"
+    path.write_text(CONFIG.replace('backend = "proxy"', 'backend = "sim"'))
+    cfg = load_config(path)
+    sim, real = make_sim_batch(cfg), make_real_backend(cfg, tmp_path / "x.db")
+    try:
+        cal = run_calibration(cfg, sim, real, io.StringIO())
+    finally:
+        sim.close()
+        real.close()
+    assert len(cal.real) == 3
+    fn = toy_runner("sim", {}, {}, "sagittal")
+    nu0 = 7.5 / (1 + math.exp(-6.0 * (math.hypot(1.0, 0.5) - 0.75 * math.hypot(4.0, 4.0))))
+    for k, v in enumerate(cal.real):
+        seeds = [trial_seed(4, CALIBRATE_STREAM, 1000 + k, r) for r in range(2)]
+        assert v == pytest.approx(np.mean([fn(cal.default, s).cost for s in seeds]) + nu0, rel=1e-12)
+    assert cal.real != cal.sim[:3]  # other seeds than the sim evaluations
+    assert cal.model["mu_eps"] == pytest.approx(np.mean(cal.real) - np.mean(cal.sim))

@@ -145,6 +145,15 @@ def run_calibration(
         say(f"  sim  {k + 1}/{c.sim_evals}: {v:.4f}{fell}  [{time.perf_counter() - t0:.0f} s]")
     k = 0
     attempts = 0
+    sim_as_real = getattr(real, "batch", None) if getattr(real, "name", None) == "sim" else None
+    while sim_as_real is not None and len(cal.real) < c.real_evals:
+        # [real] backend = "sim": a "real" evaluation is a simulation evaluation (N trials) on other seeds
+        seeds = [trial_seed(cfg.seed, CALIBRATE_STREAM, 1000 + len(cal.real), r) for r in range(cfg.sim.trials)]
+        v, falls = _sim_eval_value(cfg, default, sim_as_real.run(gains, seeds))
+        cal.real.append(v)
+        cal.real_falls += falls
+        say(f"  real {len(cal.real)}/{c.real_evals}: {v:.4f}{f'  ({falls} fell)' if falls else ''}  "
+            f"[{time.perf_counter() - t0:.0f} s]")
     while len(cal.real) < c.real_evals:
         attempts += 1
         if attempts > 3 * c.real_evals:
