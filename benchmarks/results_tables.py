@@ -56,11 +56,34 @@ def speed_table(data: dict) -> str:
     return "\n".join(lines)
 
 
+def compare_table(files: list[Path], a: str = "mfes", others: tuple[str, ...] = ("es", "ei", "random")) -> str:
+    """For each problem and budget: is the median regret of ``a`` below that of each other method?"""
+    lines = ["| problem | " + " | ".join(f"{a} < {o}" for o in others) + " |", "|---" * (len(others) + 1) + "|"]
+    for f in files:
+        data = json.loads(f.read_text())
+        cells = []
+        for o in others:
+            marks = []
+            for b in data["budgets"]:
+                ea, eo = data["summary"].get(a, {}).get(f"{b:g}", {}), data["summary"].get(o, {}).get(f"{b:g}", {})
+                if "median" not in ea or "median" not in eo:
+                    marks.append("?")
+                else:
+                    marks.append("yes" if ea["median"] < eo["median"] else "no")
+            cells.append(" / ".join(marks))
+        lines.append(f"| {data['problem']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("files", nargs="+", type=Path)
     ap.add_argument("--speed", action="store_true")
+    ap.add_argument("--compare", action="store_true", help="mfes vs the others, median regret, at each budget")
     args = ap.parse_args()
+    if args.compare:
+        print(compare_table(args.files))
+        return
     for f in args.files:
         data = json.loads(f.read_text())
         print(speed_table(data) if args.speed else efficiency_table(data))

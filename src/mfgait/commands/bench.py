@@ -115,9 +115,10 @@ def run(args: argparse.Namespace) -> int:
         from mfgait.bench.speed import format_speed, run_speed
 
         opts = {"n_representers": 50, **options}
+        code = _code_version()
         result = run_speed(repeats=max(1, args.repeats), options=opts, progress=progress)
         result["command"] = " ".join(["mfgait", *sys.argv[1:]])
-        result["code"] = _code_version()
+        result["code"] = code
         _write_json(args.json, result)
         print(format_speed(result))
         return 0
@@ -136,10 +137,11 @@ def run(args: argparse.Namespace) -> int:
     if progress is not None:
         print(f"mfgait bench: {args.problem}, methods {','.join(args.methods)}, {args.seeds} seeds, "
               f"budget {args.budget:g}, costs {problem.costs}", file=progress, flush=True)
+    code = _code_version()  # at the start: the code the runs import
     result = run_benchmark(problem, args.methods, list(range(args.seeds)), args.budget, args.workdir,
                            args.init_real, args.init_sim, options, progress=progress, problem_name=args.problem)
     result["command"] = " ".join(["mfgait", *sys.argv[1:]])
-    result["code"] = _code_version()
+    result["code"] = code
     _write_json(args.json, result)
     if getattr(problem, "optimum", None) is None:
         print("(the problem has no 'optimum': regret is not available; see rec_value in the JSON)")
