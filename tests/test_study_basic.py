@@ -190,3 +190,33 @@ def test_same_seed_same_history_same_proposal(tmp_path):
     assert pa.params == pb.params
     assert pa.params != pc.params
     assert all(math.isfinite(v) for v in pa.params.values())
+
+
+def test_gp_method_stores_what_reports_need(tmp_path):
+    from mfgait.bo import ModelSpec, propose
+
+    spec = ModelSpec(lengthscales=[0.3, 1.0], std_sim=1.0, std_err=0.5, noise_sim=0.01, noise_real=0.01)
+    fast = {"n_candidates": 64, "n_representers": 20, "n_local": 1, "local_maxiter": 5}
+    try:
+        propose("mfes", np.array(list(PARAMS.values())), SOURCES, spec, np.zeros((0, 2)), np.zeros(0, int),
+                np.zeros(0), np.random.default_rng(0), fast)
+    except NotImplementedError:
+        pytest.skip("mfes is not implemented yet")
+    s = Study.create(tmp_path / "s.db", PARAMS, SOURCES, method="mfes", model=spec, options=fast,
+                     stop=StopRule(v=0.7))
+    s.tell(s.ask(params={"a": 0.1, "b": 1.0}, source="real"), f([0.1, 1.0], "real"))
+    s.tell(s.ask(params={"a": 0.8, "b": -1.0}, source="sim"), f([0.8, -1.0], "sim"))
+    for _ in range(3):
+        t = s.ask()
+        s.tell(t, f(t.x, t.source))
+    s.close()
+    proposed = [t for t in Study.load(tmp_path / "s.db").trials if t.origin == "proposed"]
+    assert len(proposed) == 3
+    for t in proposed:
+        assert set(t.info["acq"]) == {"sim", "real"} and set(t.info["dH"]) == {"sim", "real"}
+        assert t.info["dH_selected"] == t.info["dH"][t.source] == t.info["kld_raw"]
+        rec = t.info["recommendation"]
+        assert len(rec["x"]) == 2 and np.isfinite(rec["mean"]) and rec["std"] >= 0
+        assert all(lo <= v <= hi for v, (lo, hi) in zip(rec["x"], PARAMS.values(), strict=True))
+    assert [t.info["kld_filtered"] for t in proposed] == pytest.approx(
+        kld_filter([t.info["kld_raw"] for t in proposed], 0.7), rel=1e-12)
