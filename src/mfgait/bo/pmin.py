@@ -141,7 +141,7 @@ def joint_min(mu: np.ndarray, Sigma: np.ndarray, max_sweeps: int = 50, tol: floa
             LS[:, j] = np.where(ok, logS, LS[:, j])
             # degenerate direction (f_j - f_k has zero variance, e.g. duplicated points): the factor is
             # the constant [cM > 0], with 1/2 for a tie; no site
-            scale = 1e-12 * (V[:, j, j] + Vkk) + 1e-300
+            scale = 1e-12 * np.abs(V[:, j, j] + Vkk) + 1e-300
             degen = active & ~bad & (cVc <= scale) & (P[:, j] == 0.0)
             if np.any(degen):
                 LS[degen, j] = log_ndtr(cM[degen] / np.sqrt(scale[degen]))
@@ -167,6 +167,38 @@ def joint_min(mu: np.ndarray, Sigma: np.ndarray, max_sweeps: int = 50, tol: floa
     return JointMin(logP, logZ, g, H, sweeps, converged, (P, MP, LS), rvec)
 
 
+def _cholesky_unit_floor(B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Batched Cholesky of ``B_k = I + S_k G_k S_k`` with a fallback for rounding; returns ``(L, ok)``.
+
+    In exact arithmetic G_k = C_k^T Sigma C_k is positive semi-definite, so every eigenvalue of B_k is
+    at least 1. With nearby representer points Sigma is numerically indefinite and a factorization can
+    fail; for those k only, B_k is replaced by its projection with eigenvalues floored at 1. Where even
+    that fails (EP sites with runaway precision), ``ok[k]`` is False and the caller treats problem k as
+    diverged (log Z_k = -500, as the reference implementation does for non-finite values).
+    """
+    try:
+        L = np.linalg.cholesky(B)
+        return L, np.isfinite(L).all(axis=(1, 2))
+    except np.linalg.LinAlgError:
+        pass
+    ok = np.ones(B.shape[0], dtype=bool)
+    L = np.empty_like(B)
+    eye = np.eye(B.shape[1])
+    for k in range(B.shape[0]):
+        try:
+            L[k] = np.linalg.cholesky(B[k])
+            continue
+        except np.linalg.LinAlgError:
+            pass
+        try:
+            w, V = np.linalg.eigh(0.5 * (B[k] + B[k].T))
+            L[k] = np.linalg.cholesky((V * np.maximum(w, 1.0)) @ V.T)
+        except np.linalg.LinAlgError:
+            L[k] = eye
+            ok[k] = False
+    return L, ok & np.isfinite(L).all(axis=(1, 2))
+
+
 def _ep_log_z(
     mu: np.ndarray, Sigma: np.ndarray, P: np.ndarray, MP: np.ndarray, LS: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -184,7 +216,7 @@ def _ep_log_z(
     G = 0.5 * (Sigma[None] - Sk[:, :, None] - Sk[:, None, :] + Sigma[ar, ar][:, None, None])
     sp = np.sqrt(np.maximum(P, 0.0))
     B = np.eye(N)[None] + sp[:, :, None] * G * sp[:, None, :]
-    Lb = np.linalg.cholesky(B)
+    Lb, chol_ok = _cholesky_unit_floor(B)
     logdet = 2.0 * np.log(np.diagonal(Lb, axis1=1, axis2=2)).sum(1)
     # R_k = C_k diag(sp_k): R_k[i, j] = sp_kj (delta_ij - delta_ik) / sqrt2
     I = np.eye(N)
@@ -199,6 +231,7 @@ def _ep_log_z(
         mpm = np.where(P > 0, MP * MP / np.where(P > 0, P, 1.0), 0.0).sum(1)
     rSr = np.einsum("ki,ij,kj->k", r, Sigma, r)
     logZ = 0.5 * (rSr - np.einsum("ki,ki->k", b, Ab) - logdet) + r @ mu + LS.sum(1) - 0.5 * mpm
+    logZ = np.where(chol_ok, logZ, np.nan)
     return logZ, r - Ab, -A, r
 
 
