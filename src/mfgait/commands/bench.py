@@ -45,7 +45,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "bench", help="benchmark the optimization methods on two-source problems",
         description="Run each method on a two-source problem for several seeds until a total cost budget is "
-                    "spent; print median and quartiles of inference regret at 25/50/75/100%% of the budget. "
+                    "spent; print median and quartiles of inference regret at 25/50/75/100% of the budget. "
                     "With --speed: seconds per ask() against the number of observations.",
     )
     p.add_argument("--problem", default="forrester",
