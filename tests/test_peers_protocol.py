@@ -162,6 +162,9 @@ def test_merge_prefers_successful_runs_and_unions_settings():
     assert m["problems"] == ["p", "q"] and m["seeds"] == [0, 1] and m["budgets"] == {"p": 20.0, "q": 30.0}
     assert m["commands"] == ["c1", "c2"] and m["speed"][0]["method"] == "mfes"
     assert m["started"].startswith("2026-12-14 00:50") and m["finished"].startswith("2026-12-14 01:20")
+    # a file without runs of a problem (e.g. speed only) does not change that problem's budget
+    m3 = merge(m, {"runs": [], "budgets": {"p": 30.0, "z": 30.0}})
+    assert m3["budgets"] == {"p": 20.0, "q": 30.0, "z": 30.0}
     # a crashed run never replaces a successful one
     m2 = merge(m, {"runs": [{"problem": "p", "method": "es", "seed": 0, "error": "x", "trace": []}]})
     assert {(r["method"], bool(r.get("error"))) for r in m2["runs"] if r["problem"] == "p"} == {

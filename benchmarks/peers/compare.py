@@ -276,8 +276,13 @@ def merge(a: dict, b: dict) -> dict:
     for k in ("problems", "methods"):
         out[k] = list(dict.fromkeys(a.get(k, []) + b.get(k, [])))
     out["seeds"] = sorted(set(a.get("seeds", [])) | set(b.get("seeds", [])))
-    out["budgets"] = {**a.get("budgets", {}), **b.get("budgets", {})}
-    out["peer_settings"] = {**a.get("peer_settings", {}), **b.get("peer_settings", {})}
+    with_runs = {r["problem"] for r in b.get("runs", [])}  # a speed-only file's budgets are not those of runs
+    old = a.get("budgets", {})
+    out["budgets"] = {**old, **{p: c for p, c in b.get("budgets", {}).items() if p in with_runs or p not in old}}
+    run_methods = {r["method"] for r in b.get("runs", [])}
+    out["peer_settings"] = {**a.get("peer_settings", {}),
+                            **{m: v for m, v in b.get("peer_settings", {}).items()
+                               if m in run_methods or m not in a.get("peer_settings", {})}}
     if b.get("speed"):
         have = {r["method"] for r in b["speed"]}
         out["speed"] = [r for r in a.get("speed", []) if r["method"] not in have] + b["speed"]
@@ -289,9 +294,9 @@ def merge(a: dict, b: dict) -> dict:
         out["finished"] = b["finished"]
     if b.get("started") and b["started"] < out.get("started", "~"):
         out["started"] = b["started"]
-    codes = [c for c in (a.get("mfgait_code"), b.get("mfgait_code")) if c]
-    if len(codes) == 2 and codes[0] != codes[1]:
-        out["mfgait_code_all"] = a.get("mfgait_code_all", [codes[0]]) + [codes[1]]
+    prev = a.get("mfgait_code_all") or ([a["mfgait_code"]] if a.get("mfgait_code") else [])
+    if b.get("mfgait_code") and b["mfgait_code"] not in prev:
+        out["mfgait_code_all"] = prev + [b["mfgait_code"]]
     return out
 
 

@@ -49,7 +49,7 @@ def proposal_times(run: dict) -> tuple[list[float], list[float]]:
 
 def summarize_problem(runs: list[dict], methods: list[str], budgets: list[float]) -> dict:
     """mfgait's regret summary plus timing per method (only methods with runs)."""
-    from mfgait.bench.runner import summarize
+    from mfgait.bench.runner import summarize, value_at_budget
 
     present = [m for m in methods if any(r["method"] == m for r in runs)]
     ok = [r for r in runs if not r.get("error")]
@@ -65,6 +65,9 @@ def summarize_problem(runs: list[dict], methods: list[str], budgets: list[float]
             "sec_per_ask": float(np.median(ask)) if ask else math.nan,
             "n_proposals": len(prop),
         }
+        n_sim = [value_at_budget(r["trace"], budgets[-1], "n_sim") for r in mr]
+        n_sim = [v for v in n_sim if v is not None]
+        out[m]["_timing"]["median_n_sim"] = float(np.median(n_sim)) if n_sim else math.nan
     return out
 
 
@@ -84,7 +87,7 @@ def _fmt(v) -> str:
 def problem_table(summary: dict, budgets: list[float]) -> str:
     """Markdown: one row per method; median [q25, q75] regret per budget, real evals, seconds."""
     head = (["method", "seeds"] + [f"regret @ cost {b:g}" for b in budgets]
-            + [f"real evals @ {budgets[-1]:g}", "s / proposal", "s / ask incl. rec."])
+            + [f"real / sim evals @ {budgets[-1]:g}", "s / proposal", "s / ask incl. rec."])
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for method, s in summary.items():
         failed = s["_timing"].get("n_failed", 0)
@@ -93,7 +96,8 @@ def problem_table(summary: dict, budgets: list[float]) -> str:
             e = s[f"{b:g}"]
             cells.append("n/a" if "median" not in e else f"{_fmt(e['median'])} [{_fmt(e['q25'])}, {_fmt(e['q75'])}]")
         last = s[f"{budgets[-1]:g}"]
-        cells += [_fmt(last.get("median_n_real")), _fmt(s["_timing"]["sec_per_proposal"]),
+        cells += [f"{_fmt(last.get('median_n_real'))} / {_fmt(s['_timing'].get('median_n_sim', math.nan))}",
+                  _fmt(s["_timing"]["sec_per_proposal"]),
                   _fmt(s["_timing"]["sec_per_ask"])]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -168,6 +172,12 @@ def section(data: dict) -> str:
           f"Hardware: `nproc` = {hw.get('nproc', '?')}, Python {hw.get('python', '?')}; versions "
           + ", ".join(f"{k} {v}" for k, v in hw.get("versions", {}).items() if v) + ".", "",
           "```", hw.get("lscpu_head", ""), "```", ""]
+    codes = data.get("mfgait_code_all") or ([data["mfgait_code"]] if data.get("mfgait_code") else [])
+    if codes:
+        L += ["Code of the tree at each command, in order (mfgait's runs use the last command that ran them): "
+              + "; ".join(f"`{c.get('commit', '?')}`" + (" + uncommitted " + ", ".join(
+                  f"`{u[3:]}`" for u in c["uncommitted"]) if c.get("uncommitted") else "") for c in codes)
+              + ".", ""]
     L += ["**Protocol** (mfgait's `mfgait bench`, `mfgait.bench.runner`): the built-in problem objects with their "
           "costs; seeds 0..N-1; the seeded initial design `initial_design(problem, seed, init_real="
           f"{proto.get('init_real', 2)}, init_sim={proto.get('init_sim', 2)})` (the real points are shared by all "
@@ -223,7 +233,16 @@ def section(data: dict) -> str:
             L += ["MF-ES against the best peer (median inference regret, lower is better):", ""] + v + [""]
     if data.get("speed"):
         rows = data["speed"]
+        ss = data.get("speed_settings", {})
+        kg = ss.get("botorch-mf-kg", {})
         L += ["### Speed: one proposal at n = 150 observations in 4-D (two sources, mfgait's speed data)", "",
+              "Same history for every method (`mfgait bench --speed`'s data: uniform points, sources alternating, "
+              "costs 1 / 3), timed in one process one method after the other; 50 representer points for both ES "
+              f"methods; emukit with {ss.get('emukit-miso-es', {}).get('num_anchor_samples', '?')} anchors (its "
+              f"default) and {ss.get('emukit-miso-es', {}).get('n_optimization_restarts', '?')} GPy restarts; "
+              f"KG with {kg.get('num_fantasies', '?')} fantasies, {kg.get('num_restarts', '?')} restarts, "
+              f"{kg.get('raw_samples', '?')} raw samples (as in the runs above). mfgait's model has fixed "
+              "hyperparameters (no fit); each peer's time includes its hyperparameter fit (column `fit`).", "",
               speed_table(rows), ""]
         L += speed_verdict(rows)
     if NOTES.exists():
