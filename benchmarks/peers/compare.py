@@ -330,6 +330,8 @@ def main(argv: list[str] | None = None) -> int:
         for other in args.merge:
             data = merge(data, json.loads(Path(other).read_text()))
         if args.merge:
+            cmd = "python -m benchmarks.peers.compare " + " ".join(argv if argv is not None else sys.argv[1:])
+            data["commands"] = [*data.get("commands", []), cmd]
             _save(args.out, data)
         write_results(data, args.results)
         print(f"rewrote the peer section of {args.results}", file=sys.stderr)

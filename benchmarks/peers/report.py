@@ -174,10 +174,12 @@ def section(data: dict) -> str:
           "```", hw.get("lscpu_head", ""), "```", ""]
     codes = data.get("mfgait_code_all") or ([data["mfgait_code"]] if data.get("mfgait_code") else [])
     if codes:
+        def code(c: dict) -> str:
+            dirty = ", ".join(f"`{u.split(maxsplit=1)[-1]}`" for u in c.get("uncommitted", []))
+            return f"`{c.get('commit', '?')}`" + (f" + uncommitted {dirty}" if dirty else "")
+
         L += ["Code of the tree at each command, in order (mfgait's runs use the last command that ran them): "
-              + "; ".join(f"`{c.get('commit', '?')}`" + (" + uncommitted " + ", ".join(
-                  f"`{u[3:]}`" for u in c["uncommitted"]) if c.get("uncommitted") else "") for c in codes)
-              + ".", ""]
+              + "; ".join(code(c) for c in codes) + ".", ""]
     L += ["**Protocol** (mfgait's `mfgait bench`, `mfgait.bench.runner`): the built-in problem objects with their "
           "costs; seeds 0..N-1; the seeded initial design `initial_design(problem, seed, init_real="
           f"{proto.get('init_real', 2)}, init_sim={proto.get('init_sim', 2)})` (the real points are shared by all "
