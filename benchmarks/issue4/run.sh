@@ -7,25 +7,6 @@
 # evaluated with `mfgait evaluate` (15 trials against the default gains, evaluation seeds 1000.., the same for
 # every method and seed) in EVAL_WORLD (default proxy). Wall times go to runs/issue4/EXP-METHOD-sSEED.time.
 set -euo pipefail
-exp=$1; method=$2; seed=$3; world=${4:-proxy}
+exp=$1; shift
 cd "$(dirname "$0")/../.."
-out=runs/issue4
-mkdir -p "$out/cfg"
-cfg=$out/cfg/$exp-s$seed.toml
-tmp=$(mktemp "$cfg.XXXX")  # written atomically: two jobs of one seed may start together
-sed -E "s/^seed = [0-9]+$/seed = $seed/" "examples/$exp.toml" > "$tmp"
-grep -q "^seed = $seed$" "$tmp"
-mv "$tmp" "$cfg"
-tag=$exp-$method-s$seed
-study=$out/$tag.db
-t0=$(date +%s.%N)
-mfgait learn "$cfg" --study "$study" --method "$method" --no-calibration --report "$out/$tag-report" > "$out/$tag.learn.log" 2>&1
-t1=$(date +%s.%N)
-mfgait evaluate "$study" --world "$world" --trials 15 --workers 1 --out "$out/$tag-eval" > "$out/$tag.eval.log" 2>&1
-t2=$(date +%s.%N)
-python - "$t0" "$t1" "$t2" > "$out/$tag.time" <<'PY'
-import json, sys
-t0, t1, t2 = map(float, sys.argv[1:])
-print(json.dumps({"learn_wall_s": round(t1 - t0, 1), "evaluate_wall_s": round(t2 - t1, 1)}))
-PY
-cat "$out/$tag.time"
+exec benchmarks/issue4/run_cfg.sh "examples/$exp.toml" "$@"
