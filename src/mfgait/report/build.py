@@ -7,13 +7,13 @@ image instead of failing, and the page tells how many trials there are.
 from __future__ import annotations
 
 import json
-import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from mfgait.jsonsafe import to_jsonable
 from mfgait.report import figures as F
 from mfgait.report.data import StudyData
 from mfgait.report.html import write_index
@@ -68,21 +68,6 @@ def study_recommendation(data: StudyData) -> dict | None:
     return None
 
 
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, float | np.floating):
-        f = float(obj)
-        return f if math.isfinite(f) else None
-    return obj
-
-
 def build_report(
     data: StudyData,
     out: str | Path,
@@ -126,7 +111,7 @@ def build_report(
         if data.dim >= 3:
             rep.figures["queries"] = F.fig_queries_pairs(out / "queries.png", data, rec.get("x") if rec else None)
 
-    rep.summary = _jsonable(
+    rep.summary = to_jsonable(
         {
             "study": data.path,
             "method": data.method,
@@ -147,7 +132,7 @@ def build_report(
             "figures": {k: p.name for k, p in rep.figures.items()},
             "notes": rep.notes,
         }
-    )
+    , nonfinite_to_none=True)
     (out / "summary.json").write_text(json.dumps(rep.summary, indent=2))
     write_index(out / "index.html", data, rep.summary, rep.figures)
     return rep

@@ -8,13 +8,13 @@ written by ``mfgait learn``) or a loaded config; :func:`run_evaluation` runs the
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from mfgait.errors import ConfigError
+from mfgait.jsonsafe import to_jsonable
 from mfgait.report import eval_figures as EF
 from mfgait.report.eval_run import EvalSetup, plan_jobs, run_jobs
 from mfgait.report.evaluation import PLANE_ANGLE, EvalTrace, group_stats, improvement, mean_abs_deviation
@@ -131,23 +131,6 @@ def summarize_traces(setup: EvalSetup, traces: list[EvalTrace]) -> dict[str, Any
     return res
 
 
-def _clean(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist())
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, float | np.floating):
-        f = float(obj)
-        return f if math.isfinite(f) else None
-    return obj
-
-
 def write_results(out: Path, setup: EvalSetup, traces: list[EvalTrace]) -> dict[str, Any]:
     """Write ``evaluation.json`` and the figures into ``out``; return the results."""
     out = Path(out)
@@ -172,7 +155,7 @@ def write_results(out: Path, setup: EvalSetup, traces: list[EvalTrace]) -> dict[
     if obst:
         figs["obstacle"] = EF.fig_obstacle(out / "eval_obstacle.png", obst, angle)
     res["figures"] = {k: p.name for k, p in figs.items()}
-    res = _clean(res)
+    res = to_jsonable(res, nonfinite_to_none=True)
     (out / "evaluation.json").write_text(json.dumps(res, indent=2))
     write_html(out / "index.html", res)
     return res

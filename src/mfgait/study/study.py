@@ -38,6 +38,7 @@ import numpy as np
 
 from mfgait.bo import METHODS, SOURCES, ModelSpec, StopRule, kld_filter_update, propose, recommend
 from mfgait.errors import StorageError, TrialStateError
+from mfgait.jsonsafe import to_jsonable as _jsonable
 from mfgait.study import storage
 from mfgait.study.trial import StudyInputError, Trial, TrialState
 
@@ -48,23 +49,6 @@ _ORIGIN_ENQUEUED = "enqueued"
 
 def _now() -> str:
     return datetime.now(UTC).isoformat(timespec="microseconds")
-
-
-def _jsonable(obj: Any) -> Any:
-    """Plain Python (lists, floats, dicts with str keys) for JSON storage of proposal info."""
-    if isinstance(obj, Mapping):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.bool_ | bool):
-        return bool(obj)
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.floating):
-        return float(obj)
-    return obj
 
 
 def _check_json(obj: Any, what: str, path: Path) -> str:
