@@ -16,18 +16,11 @@ import numpy as np  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from mfgait.report.evaluation import EvalTrace, GroupStats, mean_abs_deviation  # noqa: E402
+from mfgait.report.figures import _save
 
 GROUP_COLOR = {"default": "tab:blue", "optimized": "tab:red"}
 GROUP_LABEL = {"default": "default (hand-tuned)", "optimized": "optimized"}
 MARK = "magenta"
-
-
-def _save(fig, path: Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    return path
 
 
 def _forward_line(ax, traces: list[EvalTrace]) -> None:
