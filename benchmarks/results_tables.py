@@ -25,9 +25,6 @@ def efficiency_table(data: dict) -> str:
     lines.append("| method | " + " | ".join(f"cost {b:g}" for b in budgets) + " | n_real at end |")
     lines.append("|---" * (len(budgets) + 2) + "|")
     for m, per in data["summary"].items():
-        if m in data.get("unavailable", {}):
-            lines.append(f"| {m} | " + " | ".join("not available" for _ in budgets) + " | |")
-            continue
         cells = [_cell(per[f"{b:g}"]) for b in budgets]
         failed = per[f"{budgets[0]:g}"].get("failed_runs", 0)
         if failed:

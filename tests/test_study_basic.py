@@ -166,19 +166,6 @@ def test_kld_raw_and_filtered_stored_per_trial(tmp_path, monkeypatch):
     assert s.trials[0].info["recommendation"]["mean"] == 1.0
 
 
-def test_recommend_not_available_is_recorded_as_none(tmp_path, monkeypatch):
-    import mfgait.study.study as mod
-
-    def not_yet(*a):
-        raise NotImplementedError("recommend is being built")
-
-    monkeypatch.setattr(mod, "propose", _fake_propose([1.0] * 5))
-    monkeypatch.setattr(mod, "recommend", not_yet)
-    s = Study.create(tmp_path / "s.db", PARAMS, SOURCES, method="mfes")
-    t = s.ask()
-    assert t.info["recommendation"] is None and "being built" in t.info["recommendation_error"]
-
-
 def test_same_seed_same_history_same_proposal(tmp_path):
     a = Study.create(tmp_path / "a.db", PARAMS, SOURCES, method="random", seed=4)
     b = Study.create(tmp_path / "b.db", PARAMS, SOURCES, method="random", seed=4)
@@ -193,15 +180,10 @@ def test_same_seed_same_history_same_proposal(tmp_path):
 
 
 def test_gp_method_stores_what_reports_need(tmp_path):
-    from mfgait.bo import ModelSpec, propose
+    from mfgait.bo import ModelSpec
 
     spec = ModelSpec(lengthscales=[0.3, 1.0], std_sim=1.0, std_err=0.5, noise_sim=0.01, noise_real=0.01)
     fast = {"n_candidates": 64, "n_representers": 20, "n_local": 1, "local_maxiter": 5}
-    try:
-        propose("mfes", np.array(list(PARAMS.values())), SOURCES, spec, np.zeros((0, 2)), np.zeros(0, int),
-                np.zeros(0), np.random.default_rng(0), fast)
-    except NotImplementedError:
-        pytest.skip("mfes is not implemented yet")
     s = Study.create(tmp_path / "s.db", PARAMS, SOURCES, method="mfes", model=spec, options=fast,
                      stop=StopRule(v=0.7))
     s.tell(s.ask(params={"a": 0.1, "b": 1.0}, source="real"), f([0.1, 1.0], "real"))

@@ -9,7 +9,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from mfgait.bo import ModelSpec, propose
+from mfgait.bo import ModelSpec
 from mfgait.study import Study, TrialState
 
 LOOP = textwrap.dedent(
@@ -53,16 +53,6 @@ def make_study(path, method):
     return s
 
 
-def _available(method):
-    try:
-        propose(method, np.array([[0.0, 1.0], [0.0, 1.0]]), {"sim": 1.0, "real": 3.0}, SPEC,
-                np.array([[0.2, 0.8], [0.5, 0.5]]), np.array([1, 0]), np.array([0.4, 0.1]),
-                np.random.default_rng(0), FAST)
-    except NotImplementedError:
-        return False
-    return True
-
-
 def _reference(tmp_path, method, n_asks):
     """The uninterrupted run: the trials it makes in its first ``n_asks`` asks."""
     s = make_study(tmp_path / "reference.db", method)
@@ -99,8 +89,6 @@ def _run_and_kill(path, method, k, mode):
                                     pytest.param("ei", marks=pytest.mark.slow)])
 @pytest.mark.parametrize("mode", ["after_tell", "after_ask"])
 def test_sigkill_between_tells_loses_nothing(tmp_path, method, mode):
-    if method != "random" and not _available(method):
-        pytest.skip(f"method {method!r} is not implemented yet")
     k = 4
     path = tmp_path / "killed.db"
     lines = _run_and_kill(path, method, k, mode)

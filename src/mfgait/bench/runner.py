@@ -103,7 +103,7 @@ def run_one(
     try:
         _loop(study, problem, trace, ask_seconds, set_recommendation, costs, optimum, budget, progress, label,
               method, seed, t_start)
-    except (NotImplementedError, MfgaitError):  # not built yet / the user's problem is at fault
+    except MfgaitError:  # the user's problem is at fault
         study.close()
         raise
     except Exception as exc:  # a numerical failure of a method: recorded with the run, reported in the table
@@ -243,19 +243,11 @@ def run_benchmark(
     workdir.mkdir(parents=True, exist_ok=True)
     slug = problem_name.replace(":", "_").replace("/", "_").replace("@", "_")
     runs = []
-    unavailable: dict[str, str] = {}
     try:
         for seed in seeds:
             for m in methods:
-                if m in unavailable:
-                    continue
-                try:
-                    runs.append(run_one(problem, m, int(seed), budget, workdir / f"{slug}-{m}-seed{seed}.db",
-                                        init_real, init_sim, options, progress, label=f"{problem_name} "))
-                except NotImplementedError as exc:  # a method not built yet: reported, not hidden
-                    unavailable[m] = str(exc)
-                    if progress is not None:
-                        print(f"  {problem_name} {m}: not available ({exc})", file=progress, flush=True)
+                runs.append(run_one(problem, m, int(seed), budget, workdir / f"{slug}-{m}-seed{seed}.db",
+                                    init_real, init_sim, options, progress, label=f"{problem_name} "))
     finally:
         if tmp is not None:
             tmp.cleanup()
@@ -273,6 +265,5 @@ def run_benchmark(
         "init": {"real": init_real, "sim": init_sim, "sim_only_for": list(SIM_METHODS)},
         "options": options or {},
         "summary": summarize(runs, methods, budgets),
-        "unavailable": unavailable,
         "runs": runs,
     }

@@ -69,14 +69,11 @@ def run_speed(dims: Sequence[int] = (2, 4), ns: Sequence[int] = (50, 150, 300, 6
     rows = []
     for d in dims:
         for n in ns:
-            try:
-                row = time_ask(d, n, method, repeats, options)
-            except NotImplementedError as exc:
-                row = {"d": d, "n": n, "method": method, "error": f"not implemented: {exc}"}
+            row = time_ask(d, n, method, repeats, options)
             rows.append(row)
             if progress is not None:
-                msg = row.get("error") or f"{row['median_ask_seconds']:.3f} s per ask"
-                print(f"  speed {method} d={d} n={n}: {msg}", file=progress, flush=True)
+                print(f"  speed {method} d={d} n={n}: {row['median_ask_seconds']:.3f} s per ask", file=progress,
+                      flush=True)
     return {"method": method, "options": options or {}, "repeats": repeats, "results": rows}
 
 

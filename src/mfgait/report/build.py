@@ -53,10 +53,7 @@ def study_recommendation(data: StudyData) -> dict | None:
     if len(y):
         from mfgait.bo import recommend
 
-        try:
-            rec = recommend(np.asarray(data.bounds), data.spec, X, delta, y, np.random.default_rng(0))
-        except NotImplementedError:
-            rec = None
+        rec = recommend(np.asarray(data.bounds), data.spec, X, delta, y, np.random.default_rng(0))
         if rec is not None:
             rec = {k: (np.asarray(v).tolist() if isinstance(v, np.ndarray) else v) for k, v in rec.items()}
             rec["origin"] = "posterior-mean minimizer recomputed from the stored trials"

@@ -447,10 +447,7 @@ class Study:
             i = int(np.flatnonzero(real)[np.argmin(y[real])])
             return {"x": X[i].tolist(), "mean": None, "std": None,
                     "best_observed_x": X[i].tolist(), "best_observed_y": float(y[i])}, None
-        try:
-            rec = recommend(self.bounds, self.model, X, delta, y, np.random.default_rng([self.seed, number, 1]))
-        except NotImplementedError as exc:
-            return None, f"not available: {exc}"
+        rec = recommend(self.bounds, self.model, X, delta, y, np.random.default_rng([self.seed, number, 1]))
         return dict(rec), None
 
     def recommend(self) -> dict | None:
