@@ -31,7 +31,7 @@ import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-MFGAIT_METHODS = ("mfes", "es", "ei", "random")
+MFGAIT_METHODS = ("mfes", "es", "ei", "random", "mfes-fit", "es-fit")
 PEER_METHODS = ("emukit-miso-es", "botorch-mf-mes", "botorch-mf-kg")
 DEFAULT_METHODS = ("mfes", "es", "emukit-miso-es", "botorch-mf-mes", "botorch-mf-kg")
 FRACTIONS = (0.25, 0.5, 0.75, 1.0)
@@ -85,13 +85,52 @@ def limit_threads(n: int) -> None:
 
 
 # --------------------------------------------------------------------------------------- one task
+def agnostic_spec(bounds, values: list[float]):
+    """A MAP-fitted model that knows only the initial design, as the peers do (methods ``*-fit``).
+
+    The problem's offline-fitted hyperparameters are not used. The prior centre comes from the
+    design's values: constant mean = their mean, ``std_sim`` = their std, ``std_err`` = half of it,
+    noise = 1% of it, SE kernel with lengthscales a quarter of the box; ``fit=True`` refits
+    lengthscales, signal stds and noises by MAP at every proposal (``mfgait.bo.hyperfit``).
+    """
+    import numpy as np
+
+    from mfgait.bo import ModelSpec
+
+    b = np.asarray(bounds, dtype=float)
+    v = np.asarray(values, dtype=float)
+    std = float(np.std(v)) if v.size > 1 else 1.0
+    std = max(std, 1e-6 * max(1.0, float(np.max(np.abs(v))) if v.size else 1.0))
+    return ModelSpec(kernel="se", lengthscales=((b[:, 1] - b[:, 0]) / 4.0).tolist(), std_sim=std,
+                     std_err=0.5 * std, mean_sim=float(np.mean(v)) if v.size else 0.0, mean_err=0.0,
+                     noise_sim=0.01 * std, noise_real=0.01 * std, fit=True)
+
+
+class _WithModel:
+    """``problem`` with another ``model`` attribute (everything else delegated)."""
+
+    def __init__(self, problem, model):
+        self._problem, self.model = problem, model
+
+    def __call__(self, x, source):
+        return self._problem(x, source)
+
+    def __getattr__(self, name):
+        return getattr(self._problem, name)
+
+
 def _mfgait_run(problem, method: str, seed: int, budget: float, workdir: Path, init_real: int, init_sim: int,
                 label: str) -> dict:
-    from mfgait.bench.runner import run_one
+    from mfgait.bench.runner import SIM_METHODS, initial_design, run_one
     from mfgait.study import Study
 
     path = workdir / f"{label}-{method}-seed{seed}.db"
-    run = run_one(problem, method, seed, budget, path, init_real, init_sim, None, None, label=label)
+    base = method.removesuffix("-fit")
+    if base != method:  # the same design run_one evaluates, so the prior centre uses no extra evaluation
+        design = initial_design(problem, seed, init_real, init_sim if base in SIM_METHODS else 0)
+        problem = _WithModel(problem, agnostic_spec(problem.bounds, [problem(x, s) for x, s in design]))
+    run = run_one(problem, base, seed, budget, path, init_real, init_sim, None, None, label=label)
+    run["method"] = method
     study = Study.load(path)
     try:
         props = [t.info for t in study.trials if t.info.get("origin") == "proposed"]
@@ -122,7 +161,7 @@ def run_task(problem_name: str, seed: int, methods: list[str], budget: float, in
         try:
             if m in MFGAIT_METHODS:
                 run = _mfgait_run(problem, m, seed, budget, wd, init_real, init_sim, problem_name.replace("@", "_"))
-                run["uses_sim"] = m in SIM_METHODS
+                run["uses_sim"] = m.removesuffix("-fit") in SIM_METHODS
             else:
                 design = initial_design(problem, seed, init_real, init_sim)
                 run = run_peer(problem, make_peer(m, settings), seed, budget, design)
