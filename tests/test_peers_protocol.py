@@ -182,3 +182,37 @@ def test_speed_verdict_ratios():
     assert "`botorch-mf-mes` / `mfes`: **4.0x** wall, 5.0x CPU" in text
     rows[1]["median_seconds"] = 4.0
     assert "NOT met" in "\n".join(speed_verdict(rows))
+
+
+def test_scoreboard_counts_wins_ties_losses():
+    from benchmarks.peers.report import scoreboard
+
+    def summ(ours, peer_a, peer_b):
+        return {"mfes": {"4": {"median": ours[0]}, "8": {"median": ours[1]}},
+                "es": {"4": {"median": -99.0}, "8": {"median": -99.0}},  # mfgait's own: never "the best peer"
+                "botorch-mf-mes": {"4": {"median": peer_a[0]}, "8": {"median": peer_a[1]}},
+                "emukit-miso-es": {"4": {"median": peer_b[0]}, "8": {"median": peer_b[1]}}}
+
+    boards = {"p1": (summ([1.0, 0.5], [2.0, 0.4], [3.0, 0.6]), [4.0, 8.0]),  # W then L (0.5 > 0.4)
+              "p2": (summ([1.0, 0.1], [1.0, 0.3], [5.0, 0.2]), [4.0, 8.0])}  # T then W
+    text = scoreboard(boards, ours=("mfes",))
+    assert "| p1 | `mfes` | W (1 vs 2) | L (0.5 vs 0.4) |" in text
+    assert "| p2 | `mfes` | T (1 vs 1) | W (0.1 vs 0.2) |" in text
+    assert "at the full budget on **1 of 2** problems, at every budget on 1 of 2" in text
+
+
+def test_fit_variants_ignore_the_problems_offline_model(tmp_path):
+    from benchmarks.peers.compare import _mfgait_run, _WithModel, agnostic_spec
+
+    prob = ForresterPair()
+    spec = agnostic_spec(prob.bounds, [1.0, 3.0, 5.0])
+    assert spec.fit and spec.kernel == "se" and spec.mean_sim == pytest.approx(3.0)
+    assert spec.std_sim == pytest.approx(np.std([1.0, 3.0, 5.0])) and spec.std_err == pytest.approx(spec.std_sim / 2)
+    assert spec.lengthscales == [0.25]
+    wrapped = _WithModel(prob, spec)
+    assert wrapped.model is spec and wrapped.costs == prob.costs and wrapped(0.3, "real") == prob(0.3, "real")
+    prob.model = {"kernel": "nonsense"}  # would fail to load: only the -fit variants may run here
+    run = _mfgait_run(prob, "es-fit", 0, 9.0, tmp_path, 2, 2, "forr")
+    assert run["method"] == "es-fit" and not run.get("error")
+    assert [e["n_real"] for e in run["trace"]][-1] >= 3 and all(e["n_sim"] == 0 for e in run["trace"])
+    assert not list(tmp_path.glob("*.db"))

@@ -103,23 +103,61 @@ def problem_table(summary: dict, budgets: list[float]) -> str:
     return "\n".join(lines)
 
 
-def verdict(summary: dict, budgets: list[float], ours: str = "mfes") -> list[str]:
-    """One line per budget: mfgait's MF-ES against the best peer (lowest median regret), lower is better."""
-    peers = [m for m in summary if m not in ("mfes", "es", "ei", "random")]
+MFGAIT_NAMES = ("mfes", "es", "ei", "random", "mfes-fit", "es-fit")
+
+
+def compare_at(summary: dict, budget: float, ours: str) -> tuple[str, float, str, float] | None:
+    """(word, our median, best peer, its median) at one budget; word is beats / ties with / LOSES to."""
+    peers = [m for m in summary if m not in MFGAIT_NAMES]
     if ours not in summary or not peers:
-        return []
+        return None
+    key = f"{budget:g}"
+    ov = summary[ours][key].get("median")
+    pv = {m: summary[m][key].get("median") for m in peers if summary[m][key].get("median") is not None}
+    if ov is None or not pv:
+        return None
+    best = min(pv, key=pv.get)
+    tol = 1e-9 + 1e-3 * max(abs(ov), abs(pv[best]))
+    word = "ties with" if abs(ov - pv[best]) <= tol else ("beats" if ov < pv[best] else "LOSES to")
+    return word, ov, best, pv[best]
+
+
+def verdict(summary: dict, budgets: list[float], ours: str = "mfes") -> list[str]:
+    """One line per budget: one of mfgait's methods against the best peer (lowest median regret)."""
     out = []
     for b in budgets:
-        key = f"{b:g}"
-        ov = summary[ours][key].get("median")
-        pv = {m: summary[m][key].get("median") for m in peers if summary[m][key].get("median") is not None}
-        if ov is None or not pv:
-            continue
-        best = min(pv, key=pv.get)
-        tol = 1e-9 + 1e-3 * max(abs(ov), abs(pv[best]))
-        word = "ties with" if abs(ov - pv[best]) <= tol else ("beats" if ov < pv[best] else "LOSES to")
-        out.append(f"- cost {b:g}: `{ours}` {_fmt(ov)} {word} the best peer `{best}` {_fmt(pv[best])}")
+        c = compare_at(summary, b, ours)
+        if c is not None:
+            word, ov, best, bv = c
+            out.append(f"- cost {b:g}: `{ours}` {_fmt(ov)} {word} the best peer `{best}` {_fmt(bv)}")
     return out
+
+
+def scoreboard(summaries: dict[str, tuple[dict, list[float]]], ours: tuple[str, ...] = ("mfes", "mfes-fit")) -> str:
+    """Markdown: per problem, each of ``ours`` against the best peer at every budget (W / T / L), and totals."""
+    rows, totals = [], {o: {"final": 0, "all": 0, "n": 0} for o in ours}
+    n_budgets = max((len(b) for _, b in summaries.values()), default=0)
+    head = ["problem", "method"] + [f"{i + 1}/{n_budgets} budget" for i in range(n_budgets)]
+    for prob, (summ, budgets) in summaries.items():
+        for o in ours:
+            cs = [compare_at(summ, b, o) for b in budgets]
+            if any(c is None for c in cs):
+                continue
+            letters = ["W" if c[0] == "beats" else "T" if c[0] == "ties with" else "L" for c in cs]
+            rows.append(f"| {prob} | `{o}` | " + " | ".join(
+                f"{x} ({_fmt(c[1])} vs {_fmt(c[3])})" for x, c in zip(letters, cs, strict=True)) + " |")
+            t = totals[o]
+            t["n"] += 1
+            t["final"] += letters[-1] != "L"
+            t["all"] += all(x != "L" for x in letters)
+    if not rows:
+        return ""
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head), *rows, ""]
+    for o, t in totals.items():
+        if t["n"]:
+            lines.append(f"- `{o}`: at least as good as the best peer (W or T) at the full budget on "
+                         f"**{t['final']} of {t['n']}** problems, at every budget on {t['all']} of {t['n']}.")
+    return "\n".join(lines)
 
 
 def speed_table(rows: list[dict]) -> str:
@@ -183,14 +221,15 @@ def section(data: dict) -> str:
     L += ["**Protocol** (mfgait's `mfgait bench`, `mfgait.bench.runner`): the built-in problem objects with their "
           "costs; seeds 0..N-1; the seeded initial design `initial_design(problem, seed, init_real="
           f"{proto.get('init_real', 2)}, init_sim={proto.get('init_sim', 2)})` (the real points are shared by all "
-          "methods; every method that uses the sim source, i.e. `mfes` and all peers, also gets the sim points; "
-          "`es` gets only the real ones); its cost counts; queries while the cumulative cost is below the budget "
-          "(the last one may overshoot); after every observation the recommendation from the data so far. "
+          "methods; every method that uses the sim source, i.e. `mfes`, `mfes-fit` and all peers, also gets the "
+          "sim points; `es` and `es-fit` get only the real ones); its cost counts; queries while the cumulative "
+          "cost is below the budget (the last one may overshoot); after every observation the recommendation "
+          "from the data so far. "
           "Recommendation rule for every GP method: the minimizer of that model's real-source posterior mean; "
           "inference regret `f_real(x_rec) - optimum` and its median / quartiles / real evaluations by mfgait's "
           f"`summarize` at {', '.join(f'{f:g}' for f in fr)} of the budget. Cells: median [25 %, 75 %].", "",
           "**Timing columns**: `s / proposal` is one proposal with the model fit included (mfgait: "
-          "`propose()`, whose hyperparameters are fixed, so it has no fit; peers: hyperparameter fit + "
+          "`propose()`; `mfes` and `es` have fixed hyperparameters, so no fit; peers: hyperparameter fit + "
           "acquisition optimization); `s / ask incl. rec.` adds the posterior-mean minimization that gives the "
           "recommendation (mfgait's `Study.ask()` stores one with every proposal).", "",
           "**Methods and settings**:", "",
@@ -199,6 +238,12 @@ def section(data: dict) -> str:
           "difference, see `mfgait.bench.problems`). The peers instead fit their hyperparameters to the data "
           "of the run at every proposal, as their tutorials do; this is a real difference between the tools, "
           "and mfgait's prior knowledge is an advantage on these problems.",
+          "- `mfes-fit`, `es-fit`: the same methods knowing only the run's data, like the peers: SE kernel, "
+          "prior centre from the initial design's values (constant mean = their mean, signal std = their std, "
+          "error std half of it, noise 1 % of it, lengthscales a quarter of the box) and a MAP refit of "
+          "lengthscales, signal stds and noises at every proposal (`mfgait.bo.hyperfit`, log-normal prior of "
+          "std 1 around that centre; `benchmarks.peers.compare.agnostic_spec`). Their `s / proposal` includes "
+          "the fit.",
           f"- `emukit-miso-es`: emukit 0.5.1 `MultiInformationSourceEntropySearch` / cost on "
           f"`GPyLinearMultiFidelityModel(LinearMultiFidelityKernel([RBF-ARD, RBF-ARD]))`, scale rho and both "
           f"noises fitted, {ps.get('emukit-miso-es', {}).get('n_optimization_restarts', '?')} ML restarts; "
@@ -217,6 +262,7 @@ def section(data: dict) -> str:
           f"maxiter={ps.get('botorch-mf-kg', {}).get('maxiter', '?')} (BoTorch's tutorial uses 128 fantasies; "
           "fewer here, to fit the machine, which weakens KG).", ""]
     runs = data.get("runs", [])
+    boards: dict[str, tuple[dict, list[float]]] = {}
     for prob in data.get("problems", []):
         pr = [r for r in runs if r["problem"] == prob]
         if not pr:
@@ -230,9 +276,18 @@ def section(data: dict) -> str:
         if crashed:
             L += ["Crashed runs (excluded from the statistics above):", ""]
             L += [f"- `{r['method']}` seed {r['seed']}: `{r['error'][:200]}`" for r in crashed] + [""]
-        v = verdict(summ, budgets)
-        if v:
-            L += ["MF-ES against the best peer (median inference regret, lower is better):", ""] + v + [""]
+        boards[prob] = (summ, budgets)
+        for ours in ("mfes", "mfes-fit"):
+            v = verdict(summ, budgets, ours)
+            if v:
+                L += [f"`{ours}` against the best peer (median inference regret, lower is better):", ""] + v + [""]
+    board = scoreboard(boards)
+    if board:
+        L += ["### Scoreboard: mfgait's MF-ES against the best peer at each budget", "",
+              "W / T / L: median inference regret lower than / equal to (0.1 %) / higher than that of the best "
+              "peer at that budget (the best peer may differ between budgets); in brackets ours vs the best "
+              "peer's. `mfes` uses the problem's offline hyperparameters, `mfes-fit` only the run's data.", "",
+              board, ""]
     if data.get("speed"):
         rows = data["speed"]
         ss = data.get("speed_settings", {})
