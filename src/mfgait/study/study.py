@@ -405,7 +405,9 @@ class Study:
         if prop.source not in self.sources:
             raise RuntimeError(f"method {self.method!r} proposed source {prop.source!r}, not one of {self.sources}")
         t0 = time.perf_counter()
-        rec, rec_err = self._recommendation(X, delta, y, number)
+        fitted = prop.info.get("fitted_spec")  # with a MAP fit: the proposal's hyperparameters, not a second fit
+        rec, rec_err = self._recommendation(X, delta, y, number,
+                                            ModelSpec.from_dict(dict(fitted)) if fitted else None)
         t_rec = time.perf_counter() - t0
         raw = prop.info.get("dH_selected")
         prev = None
@@ -436,10 +438,11 @@ class Study:
             self._insert(c, number, TrialState.RUNNING, prop.source, params, _ORIGIN_PROPOSED, info)
         return self.trial(number)
 
-    def _recommendation(self, X: np.ndarray, delta: np.ndarray, y: np.ndarray, number: int
-                        ) -> tuple[dict | None, str | None]:
+    def _recommendation(self, X: np.ndarray, delta: np.ndarray, y: np.ndarray, number: int,
+                        spec: ModelSpec | None = None) -> tuple[dict | None, str | None]:
         """The recommendation from this history: Random Search's is its best observed real point
-        (theta_best of Algorithm 1); the GP methods' is :func:`mfgait.bo.recommend`."""
+        (theta_best of Algorithm 1); the GP methods' is :func:`mfgait.bo.recommend` with ``spec``
+        (default: the study's model)."""
         real = delta == 1
         if self.method == "random":
             if not np.any(real):
@@ -447,7 +450,7 @@ class Study:
             i = int(np.flatnonzero(real)[np.argmin(y[real])])
             return {"x": X[i].tolist(), "mean": None, "std": None,
                     "best_observed_x": X[i].tolist(), "best_observed_y": float(y[i])}, None
-        rec = recommend(self.bounds, self.model, X, delta, y, np.random.default_rng([self.seed, number, 1]))
+        rec = recommend(self.bounds, spec or self.model, X, delta, y, np.random.default_rng([self.seed, number, 1]))
         return dict(rec), None
 
     def recommend(self) -> dict | None:
