@@ -14,8 +14,7 @@ At the end the peer section of ``benchmarks/RESULTS.md`` (between ``<!-- peers:b
 
 Example::
 
-    python -m benchmarks.peers.compare --problems forrester,currin --seeds 10 --budget 30 \\
-        --out benchmarks/out/peers.json --jobs 2 --speed
+    python -m benchmarks.peers.compare --seeds 10 --budget 20 --out benchmarks/out/peers.json --jobs 2 --speed
 """
 
 from __future__ import annotations
@@ -33,7 +32,7 @@ from pathlib import Path
 
 MFGAIT_METHODS = ("mfes", "es", "ei", "random", "mfes-fit", "es-fit")
 PEER_METHODS = ("emukit-miso-es", "botorch-mf-mes", "botorch-mf-kg")
-DEFAULT_METHODS = ("mfes", "es", "emukit-miso-es", "botorch-mf-mes", "botorch-mf-kg")
+DEFAULT_METHODS = ("mfes", "es", "mfes-fit", "es-fit", "emukit-miso-es", "botorch-mf-mes", "botorch-mf-kg")
 FRACTIONS = (0.25, 0.5, 0.75, 1.0)
 
 
@@ -212,11 +211,17 @@ def speed_row(methods: list[str], settings: dict, d: int, n: int, repeats: int, 
         if m in MFGAIT_METHODS:
             spec = ModelSpec(kernel="rq", lengthscales=[0.25] * d, alpha=0.25, std_sim=1.0, std_err=0.5,
                              noise_sim=0.01, noise_real=0.05)
+            base = m.removesuffix("-fit")
+            if base != m:  # MAP fit inside propose (timed), from the data's prior centre as in the runs
+                spec = agnostic_spec(bounds, y)
             for k in range(repeats):
                 with Stopwatch() as sp:
-                    propose(m, bounds, costs, spec, X, delta, y, np.random.default_rng([0, n, k]))
-                with Stopwatch() as sr:
-                    recommend(bounds, spec, X, delta, y, np.random.default_rng([0, n, k, 1]))
+                    p = propose(base, bounds, costs, spec, X, delta, y, np.random.default_rng([0, n, k]))
+                used = ModelSpec.from_dict(p.info["fitted_spec"]) if "fitted_spec" in p.info else spec
+                with Stopwatch() as sr:  # as Study.ask: the recommendation reuses the proposal's fit
+                    recommend(bounds, used, X, delta, y, np.random.default_rng([0, n, k, 1]))
+                if "fit" in p.info.get("timing", {}):
+                    fit.append(p.info["timing"]["fit"])
                 tot.append(sp.wall + sr.wall)
                 cpu.append(sp.cpu + sr.cpu)
                 prop.append(sp.wall)
@@ -269,29 +274,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--methods", default=",".join(DEFAULT_METHODS),
                    help=f"comma-separated; mfgait: {', '.join(MFGAIT_METHODS)}; peers: {', '.join(PEER_METHODS)}")
     p.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1 (default 10)")
-    p.add_argument("--budget", type=float, default=30.0, help="total cost budget per run (default 30)")
+    p.add_argument("--budget", type=float, default=20.0, help="total cost budget per run (default 20)")
     p.add_argument("--budget-for", action="append", default=[], metavar="PROBLEM=C",
                    help="a different budget for one problem (repeatable)")
     p.add_argument("--init-real", type=int, default=2, help="initial real points (default 2, as mfgait bench)")
     p.add_argument("--init-sim", type=int, default=2, help="initial sim points for sim-using methods (default 2)")
     p.add_argument("--representer-points", type=int, default=50, help="emukit MISO-ES representer points (50)")
     p.add_argument("--emukit-restarts", type=int, default=5, help="GPy hyperparameter restarts (tutorial: 5)")
-    p.add_argument("--emukit-anchors", type=int, default=1000, help="emukit random anchors per source (default 1000)")
+    p.add_argument("--emukit-anchors", type=int, default=100,
+                   help="emukit random anchors per source in the runs (default 100; emukit's own default and the "
+                        "speed row: 1000)")
     p.add_argument("--mes-restarts", type=int, default=10)
     p.add_argument("--mes-raw", type=int, default=512)
-    p.add_argument("--kg-fantasies", type=int, default=32)
-    p.add_argument("--kg-restarts", type=int, default=5)
-    p.add_argument("--kg-raw", type=int, default=128)
-    p.add_argument("--kg-maxiter", type=int, default=200)
+    # KG sized for a 2-core machine (BoTorch's tutorial: 128 fantasies); the file records what ran
+    p.add_argument("--kg-fantasies", type=int, default=16)
+    p.add_argument("--kg-restarts", type=int, default=2)
+    p.add_argument("--kg-raw", type=int, default=64)
+    p.add_argument("--kg-maxiter", type=int, default=100)
     p.add_argument("--threads", type=int, default=1, help="BLAS/torch threads per process (default 1)")
-    p.add_argument("--jobs", type=int, default=1, help="(problem, seed) tasks in parallel (default 1)")
+    p.add_argument("--jobs", type=int, default=2, help="(problem, seed) tasks in parallel (default 2)")
     p.add_argument("--out", type=Path, default=Path("benchmarks/out/peers.json"))
     p.add_argument("--results", type=Path, default=Path("benchmarks/RESULTS.md"),
                    help="file whose peer section is rewritten (default benchmarks/RESULTS.md)")
     p.add_argument("--no-results", action="store_true", help="do not touch the results file")
     p.add_argument("--resume", action="store_true", help="keep the runs already in --out and add the missing ones")
     p.add_argument("--speed", action="store_true", help="also time one proposal at n=150 in 4-D for every method")
-    p.add_argument("--speed-methods", default="mfes,emukit-miso-es,botorch-mf-mes,botorch-mf-kg")
+    p.add_argument("--speed-methods", default="mfes,mfes-fit,emukit-miso-es,botorch-mf-mes,botorch-mf-kg")
     p.add_argument("--speed-repeats", type=int, default=3)
     p.add_argument("--speed-kg-repeats", type=int, default=1)
     p.add_argument("--speed-only", action="store_true", help="only the speed row (added to --out with --resume)")
