@@ -116,6 +116,7 @@ def test_valid_config_and_derived_values(tmp_path):
         ("kappa = 0.6", "kappa = 1.5", ["[model] kappa", "1.5", "[0, 1]"]),
         ("lambda = 0.75", "lambda = 2.0", ["[cost] lambda", "2.0"]),
         ("s_tot = 10.0", "s_tot = -1.0", ["[model] s_tot", "-1.0", "> 0"]),
+        ("kappa = 0.6", 'kappa = 0.6\nfit = "yes"', ["[model] fit", "'yes'", "true or false"]),
         ("s_tot = 10.0", "s_tot = 10.0\nlengthscales = [1.0]", ["[model] lengthscales", "expected 2 values"]),
         # bad budgets
         ("max_real = 20", "max_real = 0", ["[stop] max_real", "0", ">= 1"]),
@@ -176,6 +177,12 @@ def test_calibration_file_is_merged_and_validated(tmp_path):
     cal.write_text("[model]\nkappa = 0.1\n")
     with pytest.raises(ConfigError, match="kappa"):
         load_config(path)
+
+
+def test_model_fit_flag_reaches_the_model_spec(tmp_path):
+    assert load_config(write(tmp_path, BASE)).model_spec().fit is False
+    cfg = load_config(write(tmp_path, replace(BASE, "kappa = 0.6", "kappa = 0.6\nfit = true")))
+    assert cfg.model.fit is True and cfg.model_spec().fit is True
 
 
 def test_example_configs_are_valid():

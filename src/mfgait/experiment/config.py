@@ -93,6 +93,7 @@ class ModelConfig:
     noise_real: float = 5.3515
     mu_sim: float = 0.0
     mu_eps: float = 0.0
+    fit: bool = False  # MAP refit of lengthscales, signal stds and noises at every proposal
 
 
 @dataclass
@@ -173,6 +174,7 @@ class ExperimentConfig:
             mean_err=m.mu_eps,
             noise_sim=m.noise_sim,
             noise_real=m.noise_real,
+            fit=m.fit,
         )
 
     def stop_rule(self):
@@ -266,6 +268,15 @@ class _Table:
             raise self.error(key, value, "expected a string")
         if choices is not None and value not in choices:
             raise self.error(key, value, f"must be one of {', '.join(choices)}")
+        return value
+
+    def boolean(self, key: str, default: bool) -> bool:
+        if key not in self.data:
+            self.used.add(key)
+            return default
+        value = self.raw(key)
+        if not isinstance(value, bool):
+            raise self.error(key, value, "expected true or false")
         return value
 
     def table(self, key: str) -> dict[str, Any]:
@@ -467,6 +478,7 @@ def parse_config(data: dict, path: str | Path = "<config>") -> ExperimentConfig:
         noise_real=mt.number("noise_real", 5.3515, positive=True),
         mu_sim=mt.number("mu_sim", 0.0),
         mu_eps=mt.number("mu_eps", 0.0),
+        fit=mt.boolean("fit", False),
     )
     if model.kappa > 1:
         raise mt.error("kappa", model.kappa, "must be in [0, 1] (Eq. 5.13)")
