@@ -111,7 +111,7 @@ def test_summary_uses_mfgait_statistics_and_times():
         return {"method": method, "seed": 0, "trace": tr}
 
     runs = [fake("mfes", [2.0, 1.0], 0.1), fake("mfes", [2.0, 3.0], 0.3), fake("mfes", [2.0, 5.0], 0.2),
-            fake("botorch-mf-mes", [1.0, 2.0], 2.0)]
+            *[fake("botorch-mf-mes", [1.0, 2.0], 2.0) for _ in range(3)]]
     s = summarize_problem(runs, ["mfes", "es", "botorch-mf-mes"], [4.0, 8.0])
     assert "es" not in s
     assert s["mfes"]["8"]["median"] == pytest.approx(3.0) and s["mfes"]["8"]["q25"] == pytest.approx(2.0)
@@ -121,6 +121,9 @@ def test_summary_uses_mfgait_statistics_and_times():
     assert "LOSES to the best peer `botorch-mf-mes`" in lines[0] and "LOSES" in lines[1]
     table = problem_table(s, [4.0, 8.0])
     assert "| `mfes` | 3 | 2 [2, 2] | 3 [2, 4] |" in table
+    # a peer run on fewer seeds than mfes is not "the best peer"
+    partial = summarize_problem(runs[:4], ["mfes", "botorch-mf-mes"], [4.0, 8.0])
+    assert verdict(partial, [4.0, 8.0]) == []
 
 
 def test_quartiles_match_numpy_and_ignore_nan():
@@ -216,3 +219,16 @@ def test_fit_variants_ignore_the_problems_offline_model(tmp_path):
     assert run["method"] == "es-fit" and not run.get("error")
     assert [e["n_real"] for e in run["trace"]][-1] >= 3 and all(e["n_sim"] == 0 for e in run["trace"])
     assert not list(tmp_path.glob("*.db"))
+
+
+def test_sim_minimizer_regret_of_the_forrester_trap():
+    from benchmarks.peers.report import sim_minimizer_regret
+
+    # mfgait's Forrester pair: the sim minimum lies in the wrong basin (x ~ 0.09), real regret there ~5.5
+    r = sim_minimizer_regret("forrester")
+    prob_x = np.linspace(0.0, 1.0, 100001)
+    from mfgait.bench import load_problem
+
+    p = load_problem("forrester")
+    xs = prob_x[np.argmin(p.evaluate(prob_x.reshape(-1, 1), "sim"))]
+    assert r == pytest.approx(p(np.array([xs]), "real") - p.optimum, rel=1e-3) and r > 4

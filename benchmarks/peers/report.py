@@ -84,6 +84,27 @@ def _fmt(v) -> str:
     return f"{v:.1e}"
 
 
+def sim_minimizer_regret(problem_name: str, n_random: int = 20000, n_starts: int = 10) -> float | None:
+    """Real inference regret of the sim source's own minimizer (how much trusting the sim alone costs).
+
+    Random search over the box (seeded), then L-BFGS-B on the sim source from the ``n_starts`` best points.
+    None for a problem without a sim source or without a known optimum.
+    """
+    from scipy.optimize import minimize
+
+    from mfgait.bench import load_problem
+
+    prob = load_problem(problem_name)
+    if getattr(prob, "f_sim", None) is None or getattr(prob, "optimum", None) is None:
+        return None
+    b = np.asarray(prob.bounds, dtype=float)
+    U = b[:, 0] + np.random.default_rng(0).random((n_random, b.shape[0])) * (b[:, 1] - b[:, 0])
+    fs = prob.evaluate(U, "sim")
+    runs = [minimize(lambda x: prob(x, "sim"), U[i], bounds=b, method="L-BFGS-B") for i in np.argsort(fs)[:n_starts]]
+    best = min(runs, key=lambda r: r.fun)
+    return float(prob(best.x, "real") - prob.optimum)
+
+
 def problem_table(summary: dict, budgets: list[float]) -> str:
     """Markdown: one row per method; median [q25, q75] regret per budget, real evals, seconds."""
     head = (["method", "seeds"] + [f"regret @ cost {b:g}" for b in budgets]
@@ -107,9 +128,20 @@ MFGAIT_NAMES = ("mfes", "es", "ei", "random", "mfes-fit", "es-fit")
 
 
 def compare_at(summary: dict, budget: float, ours: str) -> tuple[str, float, str, float] | None:
-    """(word, our median, best peer, its median) at one budget; word is beats / ties with / LOSES to."""
-    peers = [m for m in summary if m not in MFGAIT_NAMES]
-    if ours not in summary or not peers:
+    """(word, our median, best peer, its median) at one budget; word is beats / ties with / LOSES to.
+
+    Only peers run on as many seeds as ``ours`` count (crashed runs included), so that a peer with a
+    partial run is not compared on a different set of seeds.
+    """
+    if ours not in summary:
+        return None
+
+    def n_run(m: str) -> int:
+        t = summary[m].get("_timing", {})
+        return int(t.get("n_seeds", 0)) + int(t.get("n_failed", 0))
+
+    peers = [m for m in summary if m not in MFGAIT_NAMES and n_run(m) >= n_run(ours)]
+    if not peers:
         return None
     key = f"{budget:g}"
     ov = summary[ours][key].get("median")
@@ -272,6 +304,13 @@ def section(data: dict) -> str:
         summ = summarize_problem(pr, data.get("methods", []), budgets)
         L += [f"### {prob} (budget {budget:g}; seeds {len({r['seed'] for r in pr})})", "",
               problem_table(summ, budgets), ""]
+        try:
+            sr = sim_minimizer_regret(prob)
+        except Exception:  # a user problem the loader cannot rebuild here: no line
+            sr = None
+        if sr is not None:
+            L += [f"Regret of the sim source's own minimizer on this problem: {_fmt(sr)} (a method that trusts "
+                  "the sim and stops there ends at about this value).", ""]
         crashed = [r for r in pr if r.get("error")]
         if crashed:
             L += ["Crashed runs (excluded from the statistics above):", ""]
