@@ -337,8 +337,9 @@ def section(data: dict) -> str:
               f"methods; emukit with {ss.get('emukit-miso-es', {}).get('num_anchor_samples', '?')} anchors (its "
               f"default) and {ss.get('emukit-miso-es', {}).get('n_optimization_restarts', '?')} GPy restarts; "
               f"KG with {kg.get('num_fantasies', '?')} fantasies, {kg.get('num_restarts', '?')} restarts, "
-              f"{kg.get('raw_samples', '?')} raw samples (as in the runs above). mfgait's model has fixed "
-              "hyperparameters (no fit); each peer's time includes its hyperparameter fit (column `fit`).", "",
+              f"{kg.get('raw_samples', '?')} raw samples (as in the runs above). `mfes` has fixed hyperparameters, so "
+              "its `fit` is the GP conditioning only; `mfes-fit` adds the MAP fit of its hyperparameters, and each "
+              "peer's `fit` is its hyperparameter fit.", "",
               speed_table(rows), ""]
         L += speed_verdict(rows)
     if NOTES.exists():
