@@ -90,8 +90,7 @@ def agnostic_spec(bounds, values: list[float]):
     The problem's offline-fitted hyperparameters are not used. The prior centre comes from the
     design's values: constant mean = their mean, ``std_sim`` = their std, ``std_err`` = half of it,
     noise = 1% of it, SE kernel with lengthscales a quarter of the box; ``fit=True`` refits
-    lengthscales, signal stds, noises and the constant means by MAP at every proposal
-    (``mfgait.bo.hyperfit``).
+    lengthscales, signal stds and noises by MAP at every proposal (``mfgait.bo.hyperfit``).
     """
     import numpy as np
 

@@ -273,9 +273,9 @@ def section(data: dict) -> str:
           "- `mfes-fit`, `es-fit`: the same methods knowing only the run's data, like the peers: SE kernel, "
           "prior centre from the initial design's values (constant mean = their mean, signal std = their std, "
           "error std half of it, noise 1 % of it, lengthscales a quarter of the box) and a MAP refit of "
-          "lengthscales, signal stds, noises and the two constant means at every proposal (`mfgait.bo.hyperfit`: "
-          "log-normal prior of std 1 around that centre for the scales, normal of one signal std for the means; "
-          "`benchmarks.peers.compare.agnostic_spec`). Their `s / proposal` includes the fit.",
+          "lengthscales, signal stds and noises at every proposal (`mfgait.bo.hyperfit`, log-normal prior of "
+          "std 1 around that centre; `benchmarks.peers.compare.agnostic_spec`). Their `s / proposal` includes "
+          "the fit.",
           f"- `emukit-miso-es`: emukit 0.5.1 `MultiInformationSourceEntropySearch` / cost on "
           f"`GPyLinearMultiFidelityModel(LinearMultiFidelityKernel([RBF-ARD, RBF-ARD]))`, scale rho and both "
           f"noises fitted, {ps.get('emukit-miso-es', {}).get('n_optimization_restarts', '?')} ML restarts; "
