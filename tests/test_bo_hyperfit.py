@@ -66,19 +66,3 @@ def test_study_ask_fits_once_and_recommends_with_the_fitted_model(tmp_path, monk
     np.testing.assert_allclose(rec["x"], again["x"], atol=1e-6)
     assert rec["mean"] == pytest.approx(again["mean"], abs=1e-6)
     s.close()
-
-
-def test_map_fit_moves_the_constant_means_unless_told_not_to() -> None:
-    rng = np.random.default_rng(4)
-    n = 40
-    X = rng.random((n, 1))
-    delta = (np.arange(n) % 2).astype(int)
-    f_sim = np.sin(6 * X[:, 0])
-    y = np.where(delta == 1, 2.0 + f_sim + 1.5, 2.0 + f_sim) + 0.01 * rng.standard_normal(n)  # means 2 and 1.5
-    bounds = np.array([[0.0, 1.0]])
-    start = ModelSpec(kernel="se", lengthscales=[0.2], std_sim=1.5, std_err=1.0, noise_sim=0.05, noise_real=0.05)
-    fitted = fit_map(start, bounds, X, delta, y)
-    assert abs(fitted.mean_sim - 2.0) < 0.7 and abs(fitted.mean_err - 1.5) < 0.5
-    assert log_posterior(fitted, bounds, X, delta, y) > log_posterior(start, bounds, X, delta, y)
-    fixed = fit_map(start, bounds, X, delta, y, fit_means=False)
-    assert (fixed.mean_sim, fixed.mean_err) == (0.0, 0.0)

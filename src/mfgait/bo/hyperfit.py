@@ -1,13 +1,11 @@
 """Optional MAP fit of the multi-fidelity GP hyperparameters (off by default, as in the thesis Sec. 5.2).
 
 Maximizes ``log p(y | X, delta, h) + log p(h)`` over the log of: the shared lengthscales, ``std_sim``,
-``std_err``, ``noise_sim`` and ``noise_real``, and (``fit_means``) over the constant means ``mean_sim``
-and ``mean_err`` (RQ alpha stays fixed). The prior ``p(h)`` is log-normal around the given
-:class:`ModelSpec` for the scales (std ``prior_log_std`` in log units) and normal for the means (std
-``prior_mean_std`` times the spec's ``std_sim`` / ``std_err``), so unidentified parameters (e.g. the
-error part without real data) stay near the user's values. L-BFGS-B, box ``+-box`` around the prior
-centre (in prior stds for the means), ``n_starts`` starts (the spec itself plus deterministic
-perturbations).
+``std_err``, ``noise_sim`` and ``noise_real`` (constant means and RQ alpha stay fixed). The prior
+``p(h)`` is log-normal around the given :class:`ModelSpec` (std ``prior_log_std`` in log units), so
+unidentified parameters (e.g. the error part without real data) stay near the user's values.
+L-BFGS-B in log space, box ``+-box`` around the prior centre, ``n_starts`` starts (the spec itself
+plus deterministic perturbations).
 """
 
 from __future__ import annotations
@@ -21,8 +19,7 @@ from mfgait.bo.spec import ModelSpec
 
 
 def _unpack(spec: ModelSpec, theta: np.ndarray, d: int) -> ModelSpec:
-    e = np.exp(theta[: d + 4])
-    means = {} if theta.size == d + 4 else {"mean_sim": float(theta[d + 4]), "mean_err": float(theta[d + 5])}
+    e = np.exp(theta)
     return replace(
         spec,
         lengthscales=e[:d].tolist(),
@@ -31,7 +28,6 @@ def _unpack(spec: ModelSpec, theta: np.ndarray, d: int) -> ModelSpec:
         noise_sim=float(e[d + 2]),
         noise_real=float(e[d + 3]),
         fit=False,
-        **means,
     )
 
 
@@ -51,15 +47,13 @@ def fit_map(
     box: float = 3.0,
     maxiter: int = 40,
     seed: int = 0,
-    fit_means: bool = True,
-    prior_mean_std: float = 1.0,
 ) -> ModelSpec:
     """MAP hyperparameters as a new :class:`ModelSpec` (with ``fit=False``)."""
     bounds = np.asarray(bounds, dtype=float)
     d = bounds.shape[0]
     ls0 = spec.resolved_lengthscales(bounds)
     floor = 1e-6 * max(spec.std_sim, spec.std_err, 1e-12)
-    log_centre = np.log(
+    centre = np.log(
         np.r_[
             ls0,
             max(spec.std_sim, floor),
@@ -68,32 +62,24 @@ def fit_map(
             max(spec.noise_real, floor),
         ]
     )
-    # prior std of every coordinate of theta: log units for the scales, the signal stds for the means
-    scale = np.full(log_centre.size, prior_log_std)
-    centre = log_centre
-    if fit_means:
-        centre = np.r_[log_centre, spec.mean_sim, spec.mean_err]
-        scale = np.r_[scale, prior_mean_std * max(spec.std_sim, floor), prior_mean_std * max(spec.std_err, floor)]
-    step = np.r_[np.ones(log_centre.size), scale[log_centre.size:] / prior_log_std]  # box and jitter units
 
     def objective(theta: np.ndarray) -> float:
         try:
             lml = log_posterior(_unpack(spec, theta, d), bounds, X, delta, y)
         except (np.linalg.LinAlgError, ValueError):
             return 1e300
-        prior = -0.5 * np.sum(((theta - centre) / scale) ** 2)
+        prior = -0.5 * np.sum(((theta - centre) / prior_log_std) ** 2)
         val = -(lml + prior)
         return float(val) if np.isfinite(val) else 1e300
 
     rng = np.random.default_rng(seed)
-    starts = [centre] + [centre + 0.5 * step * rng.standard_normal(centre.size) for _ in range(max(n_starts - 1, 0))]
-    lo, hi = centre - box * step, centre + box * step
-    box_b = list(zip(lo, hi, strict=True))
+    starts = [centre] + [centre + 0.5 * rng.standard_normal(centre.size) for _ in range(max(n_starts - 1, 0))]
+    box_b = [(c - box, c + box) for c in centre]
     best_theta, best_val = centre, objective(centre)
     for s in starts:
         res = minimize(
             objective,
-            np.clip(s, lo, hi),
+            np.clip(s, centre - box, centre + box),
             method="L-BFGS-B",
             bounds=box_b,
             options={"maxiter": maxiter},
