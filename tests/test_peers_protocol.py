@@ -232,3 +232,19 @@ def test_sim_minimizer_regret_of_the_forrester_trap():
     p = load_problem("forrester")
     xs = prob_x[np.argmin(p.evaluate(prob_x.reshape(-1, 1), "sim"))]
     assert r == pytest.approx(p(np.array([xs]), "real") - p.optimum, rel=1e-3) and r > 4
+
+
+def test_resume_keeps_crash_records_of_methods_not_rerun(tmp_path):
+    import json
+
+    from benchmarks.peers.compare import main
+
+    out = tmp_path / "runs.json"
+    crash = {"problem": "forrester", "method": "emukit-miso-es", "seed": 0, "error": "ValueError: x", "trace": []}
+    done = {"problem": "forrester", "method": "es", "seed": 0, "trace": [{"cost": 3.0, "regret": 1.0}]}
+    out.write_text(json.dumps({"runs": [crash, done]}))
+    # only es is asked for, and its run exists: nothing runs, and the emukit crash stays on record
+    assert main(["--problems", "forrester", "--methods", "es", "--seeds", "1", "--resume", "--out", str(out),
+                 "--no-results", "--jobs", "1"]) == 0
+    runs = json.loads(out.read_text())["runs"]
+    assert crash in runs and done in runs and len(runs) == 2

@@ -400,7 +400,9 @@ def main(argv: list[str] | None = None) -> int:
     data = {"runs": []}
     if args.resume and args.out.exists():
         data = json.loads(args.out.read_text())
-        data["runs"] = [r for r in data["runs"] if not r.get("error")]  # crashed runs are tried again
+        # crashed runs of this command's problems and methods are tried again; other crash records stay
+        data["runs"] = [r for r in data["runs"]
+                        if not (r.get("error") and r["problem"] in problems and r["method"] in methods)]
     commands = data.get("commands", [])
     commands.append("python -m benchmarks.peers.compare " + " ".join(argv if argv is not None else sys.argv[1:]))
     data.update({
