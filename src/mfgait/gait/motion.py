@@ -185,21 +185,11 @@ class MotionGenerator:
     def coerce_leg(self, p: AbstractLegPose, limb_sign: float) -> None:
         """Soft pose limits (the X limits are in the outward-positive sense)."""
         c = self.cfg
-        b = c.limit_buffer
-        lo, hi = c.limit_leg_angle_x
-        x = limb_sign * p.angle_x
-        if not lo + b <= x <= hi - b:
-            p.angle_x = limb_sign * coerce_soft(x, lo, hi, b)
-        lo, hi = c.limit_leg_angle_y
-        if not lo + b <= p.angle_y <= hi - b:
-            p.angle_y = coerce_soft(p.angle_y, lo, hi, b)
-        lo, hi = c.limit_foot_angle_x
-        x = limb_sign * p.foot_angle_x
-        if not lo + b <= x <= hi - b:
-            p.foot_angle_x = limb_sign * coerce_soft(x, lo, hi, b)
-        lo, hi = c.limit_foot_angle_y
-        if not lo + b <= p.foot_angle_y <= hi - b:
-            p.foot_angle_y = coerce_soft(p.foot_angle_y, lo, hi, b)
+        b = c.limit_buffer  # coerce_soft is the identity inside the band; limb_sign is +-1
+        p.angle_x = limb_sign * coerce_soft(limb_sign * p.angle_x, *c.limit_leg_angle_x, b)
+        p.angle_y = coerce_soft(p.angle_y, *c.limit_leg_angle_y, b)
+        p.foot_angle_x = limb_sign * coerce_soft(limb_sign * p.foot_angle_x, *c.limit_foot_angle_x, b)
+        p.foot_angle_y = coerce_soft(p.foot_angle_y, *c.limit_foot_angle_y, b)
         if not 0.0 <= p.extension <= 0.9:
             p.extension = min(max(p.extension, 0.0), 0.9)
 
