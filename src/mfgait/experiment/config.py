@@ -64,6 +64,22 @@ class SimConfig:
     robot: str | None = None  # robot name or directory (None: the default, igus_hop); goes into both worlds
     executor: str = "process"  # where the trials run: "process" (local pool) or "dask"
     scheduler: str | None = None  # dask: "local" (a LocalCluster started here) or "tcp://host:port"
+    #: robustness probes per simulated evaluation (falls = "constraint"): extra runs under ``probe``'s world
+    #: overrides that count only towards the evaluation's falls (k of N + probes), never its cost
+    probes: int = 0
+    probe: dict[str, Any] = field(default_factory=dict)
+
+
+#: The default robustness probe ([sim.probe]): two random pushes on the trunk, each 5-8 N for 0.1-0.2 s from any
+#: direction, 1-12 s after walking starts, at least 3 s apart. Smaller than the 10 N x 0.15 s push the reference
+#: gains were tuned on (docs/SIM.md), so gains that fall under them are fragile: they would fall on the first
+#: unevenness of a lab floor. Chosen after seeing, on the proxy, that gains tuned on flat ground alone fell on a
+#: 5 mm strip (docs/RESULTS.md, issue 9) and that pushes of this size separate those gains from the reference
+#: gains (4.8-8 N: reference 0 of 10 falls, the flat-ground optimum 8 of 10).
+DEFAULT_PROBE: dict[str, Any] = {
+    "pushes": {"count": 2, "force": [5.0, 8.0], "duration": [0.1, 0.2], "direction_deg": [0.0, 360.0],
+               "window": [1.0, 12.0], "min_gap": 3.0},
+}
 
 
 @dataclass
@@ -516,6 +532,11 @@ def parse_config(data: dict, path: str | Path = "<config>") -> ExperimentConfig:
         scheduler=st.string("scheduler", None),
     )
     robot = st.string("robot", None)
+    probes_given = st.has("probes")
+    sim.probes = st.integer("probes", 0, minimum=0)
+    probe_given = st.has("probe")
+    probe_table = st.table("probe")
+    sim.probe = probe_table if probe_given else dict(DEFAULT_PROBE)
     if sim.scheduler is not None and sim.executor != "dask":
         raise st.error("scheduler", sim.scheduler, 'only used with executor = "dask"')
     if sim.executor == "dask":
@@ -565,6 +586,7 @@ def parse_config(data: dict, path: str | Path = "<config>") -> ExperimentConfig:
     if cost.lam > 1:
         raise ct.error("lambda", cost.lam, "must be in [0, 1] (Eq. 5.6)")
     ct.finish()
+    _resolve_probes(st, sim, cost, probes_given, probe_given)
 
     mt = _Table(path, "model", data.get("model", {}))
     model = ModelConfig(
@@ -625,6 +647,23 @@ def parse_config(data: dict, path: str | Path = "<config>") -> ExperimentConfig:
         sim=sim, real=real, costs=costs, cost=cost, model=model, stop=stop, calibrate=calibrate, safety=safety,
         source_rule=source_rule,
     )
+
+
+def _resolve_probes(st: _Table, sim: SimConfig, cost: CostConfig, probes_given: bool, probe_given: bool) -> None:
+    """``[sim] probes`` / ``[sim.probe]``: robustness probes need falls = "constraint" (a probe only adds to the
+    fall count); with a custom runner they are off unless asked for (its worlds may not know the probe's keys).
+    The probe's world (the sim world plus the probe's overrides) is checked here, not at the first trial."""
+    if cost.falls != "constraint" or (sim.runner is not None and not probe_given):
+        if probes_given and sim.probes > 0:
+            why = ('needs [cost] falls = "constraint" (a probe only counts towards the fall model)'
+                   if cost.falls != "constraint" else
+                   "with a custom [sim] runner, give the probe's world overrides as [sim.probe] too")
+            raise st.error("probes", sim.probes, why)
+        sim.probes = 0
+    if (sim.probes or probe_given) and sim.runner is None:
+        from mfgait.sim.world import get_world
+
+        get_world("sim", {**sim.world, **sim.probe}, source=f"{st.where('probe')}")
 
 
 def scale_penalty(cost: CostConfig, default_cost: float) -> None:

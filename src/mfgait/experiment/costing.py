@@ -41,13 +41,17 @@ def j_max(cfg: ExperimentConfig, source: str) -> float:
     return cost.j_max(mu, cfg.cost.psi_j)
 
 
-def sim_value(cfg: ExperimentConfig, params: dict[str, float], outcomes: list[TrialOutcome], source: str = "sim"
-              ) -> tuple[float, dict]:
+def sim_value(cfg: ExperimentConfig, params: dict[str, float], outcomes: list[TrialOutcome], source: str = "sim",
+              probes: list[TrialOutcome] = ()) -> tuple[float, dict]:
     """The simulation source's value (5.9/5.10 then 5.12) and what to store with it.
 
     ``source="real"`` when the simulation stands in for the real source (``[real] backend = "sim"``): the
-    clip then uses the real source's prior mean.
+    clip then uses the real source's prior mean. ``probes`` (``[sim] probes``, falls = "constraint" only) are
+    robustness runs under a disturbance: they add to the fall count (``falls`` of ``n_runs``, which the fall
+    model reads) and never to the cost, which stays the average of the undisturbed runs that walked.
     """
+    if probes and cfg.cost.falls != "constraint":
+        raise ValueError('robustness probes need falls = "constraint"')
     if not outcomes:
         raise ValueError("no simulated trial to average")
     jm = j_max(cfg, source)
@@ -71,8 +75,8 @@ def sim_value(cfg: ExperimentConfig, params: dict[str, float], outcomes: list[Tr
     attrs: dict[str, Any] = {
         "runs": [o.to_dict() for o in outcomes],
         "run_costs": [float(o.cost) if math.isfinite(o.cost) else None for o in outcomes],
-        "falls": int(sum(o.fell for o in outcomes)),
-        "n_runs": len(outcomes),
+        "falls": int(sum(o.fell for o in outcomes) + sum(o.fell for o in probes)),
+        "n_runs": len(outcomes) + len(probes),
         "average": cfg.sim.average,
         "integral": avg,
         "penalty": nu,
@@ -81,6 +85,9 @@ def sim_value(cfg: ExperimentConfig, params: dict[str, float], outcomes: list[Tr
         "cost_known": known,
         "falls_mode": cfg.cost.falls,
     }
+    if probes:
+        attrs["probe_runs"] = [o.to_dict() for o in probes]
+        attrs["probe_falls"] = int(sum(o.fell for o in probes))
     return value, attrs
 
 

@@ -24,7 +24,7 @@ from mfgait.errors import AbortRequested, BackendError, ConfigError, MfgaitError
 from mfgait.experiment import costing
 from mfgait.experiment.config import ExperimentConfig
 from mfgait.experiment.executors import check_executor
-from mfgait.experiment.sim_eval import REAL_STREAM, SIM_STREAM, SimBatch, trial_seed
+from mfgait.experiment.sim_eval import PROBE_STREAM, REAL_STREAM, SIM_STREAM, SimBatch, trial_seed
 from mfgait.robot.base import RealBackend, RealRequest, RealResult, TrialFailed
 from mfgait.robot.outcome import load_factory
 from mfgait.study import Study, Trial
@@ -44,8 +44,9 @@ def protocol(cfg: ExperimentConfig) -> dict[str, float]:
 def make_sim_batch(cfg: ExperimentConfig, workers: int | None = None) -> SimBatch:
     n = workers if workers is not None else cfg.sim.workers
     return SimBatch(cfg.sim.runner, "sim", cfg.sim.world, protocol(cfg), cfg.plane,
-                    workers=max(1, min(n, cfg.sim.trials)),  # more workers than trials would idle
-                    executor=cfg.sim.executor, scheduler=cfg.sim.scheduler)
+                    workers=max(1, min(n, cfg.sim.trials + cfg.sim.probes)),  # more workers than trials would idle
+                    executor=cfg.sim.executor, scheduler=cfg.sim.scheduler,
+                    probe=cfg.sim.probe if cfg.sim.probes else None)
 
 
 def check_setup(cfg: ExperimentConfig) -> None:
@@ -162,7 +163,7 @@ def _study_sources(cfg: ExperimentConfig, method: str) -> dict[str, float]:
 _COST_SETUP = (("plane",), ("seed",), ("fixed_gains",), ("sim", "trials"), ("sim", "average"), ("sim", "runner"),
                ("sim", "world"), ("real", "world"), ("cost", "s"), ("cost", "gamma"), ("cost", "lam"),
                ("cost", "theta_max"), ("cost", "psi_j"), ("cost", "walk_in_place"), ("cost", "walk_forward"),
-               ("cost", "falls"))
+               ("cost", "falls"), ("sim", "probes"), ("sim", "probe"))
 
 
 def _cost_setup_difference(cfg: ExperimentConfig, stored: dict) -> tuple[str, Any, Any] | None:
@@ -337,12 +338,15 @@ class Learner:
     def _evaluate_sim(self, trial: Trial, rerun: bool, t0: float, batch: SimBatch, source: str) -> bool:
         gains = self.cfg.gains(trial.params)
         seeds = [trial_seed(self.cfg.seed, SIM_STREAM, trial.number, k) for k in range(self.cfg.sim.trials)]
+        n_probes = self.cfg.sim.probes if source == "sim" else 0  # the sim standing in for the robot: no probes
+        probe_seeds = [trial_seed(self.cfg.seed, PROBE_STREAM, trial.number, k) for k in range(n_probes)]
         try:
-            outcomes = batch.run(gains, seeds)
+            runs = batch.run(gains, seeds, probe_seeds)
+            outcomes, probes = runs[:len(seeds)], runs[len(seeds):]
         except Exception as exc:  # the trial function (or its worker) failed: a failed trial, never a pending one
             return self._fail(trial, f"simulation: {_describe(exc)}", t0, {"rerun": rerun, **_trace(exc)})
         try:
-            value, attrs = costing.sim_value(self.cfg, trial.params, outcomes, source)
+            value, attrs = costing.sim_value(self.cfg, trial.params, outcomes, source, probes)
         except Exception as exc:  # e.g. a NaN cost: nothing wrong is stored, the trial fails
             why = str(exc) if type(exc) is ValueError else _describe(exc)
             return self._fail(trial, f"simulation: {why}", t0,
@@ -353,7 +357,9 @@ class Learner:
             attrs["backend"] = "sim"
             attrs["fell"] = bool(attrs["falls"])
         done = self.study.tell(trial, value, user_attrs=attrs)
-        note = f"{attrs['falls']}/{len(outcomes)} fell" if attrs["falls"] else f"{len(outcomes)} runs"
+        note = f"{attrs['falls']}/{attrs['n_runs']} fell" if attrs["falls"] else f"{attrs['n_runs']} runs"
+        if probes:
+            note += f" ({len(probes)} probe{'s' if len(probes) > 1 else ''})"
         self.progress(done, note, time.perf_counter() - t0)
         return True
 

@@ -21,9 +21,10 @@ from mfgait.robot.outcome import TrialFunction, TrialOutcome, build_trial_functi
 
 _LOCAL = threading.local()  # per process and thread: the trial functions built there
 
-SIM_STREAM = 1  # seed streams: sim repetitions, the proxy's real trials and calibration differ
+SIM_STREAM = 1  # seed streams: sim repetitions, the proxy's real trials, calibration and probes differ
 REAL_STREAM = 2
 CALIBRATE_STREAM = 3
+PROBE_STREAM = 4
 
 
 def trial_seed(seed: int, stream: int, number: int, rep: int = 0) -> int:
@@ -70,13 +71,16 @@ class SimBatch:
         workers: int = 1,
         executor: str = "process",
         scheduler: str | None = None,
+        probe: dict[str, Any] | None = None,
     ) -> None:
         self.workers = max(1, int(workers))
         self.executor = executor
         self.scheduler = scheduler
         self._args = (runner, world, dict(overrides), dict(protocol), plane)
+        # robustness probes: the same trial function on the world with the probe's overrides on top
+        self._probe_args = None if probe is None else (runner, world, {**overrides, **probe}, dict(protocol), plane)
         self._ex: cf.Executor | None = None
-        self._local: TrialFunction | None = None
+        self._local: dict[int, TrialFunction] = {}
 
     @property
     def description(self) -> str:
@@ -93,23 +97,28 @@ class SimBatch:
         if self._ex is None:
             self._ex = make_executor(self.executor, self.workers, self.scheduler)
 
-    def _run_local(self, gains: dict[str, float], seed: int) -> TrialOutcome:
-        if self._local is None:
-            self._local = build_trial_function(*self._args)
-        out = self._local(gains, seed)
+    def _run_local(self, gains: dict[str, float], seed: int, probe: bool = False) -> TrialOutcome:
+        fn = self._local.get(probe)
+        if fn is None:
+            fn = self._local[probe] = build_trial_function(*(self._probe_args if probe else self._args))
+        out = fn(gains, seed)
         out.seed = seed
         return out
 
-    def run(self, gains: dict[str, float], seeds: list[int]) -> list[TrialOutcome]:
-        """Run one trial per seed with ``gains``; results in seed order."""
+    def run(self, gains: dict[str, float], seeds: list[int], probe_seeds: list[int] = ()) -> list[TrialOutcome]:
+        """Run one trial per seed with ``gains``, then one robustness probe per ``probe_seeds`` (all at once,
+        in parallel); results in that order."""
+        if probe_seeds and self._probe_args is None:
+            raise ValueError("probe trials asked of a SimBatch without a probe world")
         self.start()
         ex = self._ex
+        jobs = [(s, False) for s in seeds] + [(s, True) for s in probe_seeds]
         futures: list[cf.Future] = []
         try:
             if isinstance(ex, InlineExecutor):
-                futures = [ex.submit(self._run_local, gains, s) for s in seeds]
+                futures = [ex.submit(self._run_local, gains, s, p) for s, p in jobs]
             else:
-                futures = [ex.submit(run_trial, self._args, gains, s) for s in seeds]
+                futures = [ex.submit(run_trial, self._probe_args if p else self._args, gains, s) for s, p in jobs]
             return [f.result() for f in futures]
         except BaseException as exc:
             for f in futures:
@@ -133,7 +142,7 @@ class SimBatch:
         ex, self._ex = self._ex, None
         if ex is not None:
             ex.shutdown(wait=True, cancel_futures=True)
-        self._local = None
+        self._local = {}
 
     def __enter__(self) -> SimBatch:
         return self
