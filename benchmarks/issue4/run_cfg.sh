@@ -9,7 +9,7 @@
 set -euo pipefail
 src=$1; exp=$(basename "$src" .toml); method=$2; seed=$3; world=${4:-proxy}
 cd "$(dirname "$0")/../.."
-out=runs/issue4
+out=${OUT:-runs/issue4}
 mkdir -p "$out/cfg"
 cfg=$out/cfg/$exp-s$seed.toml
 tmp=$(mktemp "$cfg.XXXX")  # written atomically: two jobs of one seed may start together
@@ -21,7 +21,7 @@ study=$out/$tag.db
 t0=$(date +%s.%N)
 mfgait learn "$cfg" --study "$study" --method "$method" --no-calibration --report "$out/$tag-report" > "$out/$tag.learn.log" 2>&1
 t1=$(date +%s.%N)
-mfgait evaluate "$study" --world "$world" --trials 15 --workers 1 --out "$out/$tag-eval" > "$out/$tag.eval.log" 2>&1
+mfgait evaluate "$study" --world "$world" --trials 15 --workers 1 --obstacle-trials "${OBSTACLE_TRIALS:-1}" --out "$out/$tag-eval" > "$out/$tag.eval.log" 2>&1
 t2=$(date +%s.%N)
 python - "$t0" "$t1" "$t2" > "$out/$tag.time" <<'PY'
 import json, sys
