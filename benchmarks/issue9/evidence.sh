@@ -3,7 +3,7 @@
 # time, each by benchmarks/issue4/run_cfg.sh (learn with the config as written, report, evaluate 15 proxy trials
 # against the default gains, 5 long trials, OBSTACLE_TRIALS obstacle trials per gain set):
 #     OUT=runs/issue9/evidence OBSTACLE_TRIALS=5 benchmarks/issue9/evidence.sh [JOBS]
-# Jobs (config method seed) are read from stdin when given, else the full list below.
+# With a second argument "-", the jobs (config method seed, a line each) are read from stdin instead of the list below.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 jobs=${1:-2}
@@ -20,4 +20,4 @@ list() {
   echo "examples/foot2d_simonly.toml mfes 0"
   for s in 0 1 2; do echo "benchmarks/issue9/foot2d_probes.toml mfes $s"; done
 }
-if [ -t 0 ]; then list; else cat; fi | xargs -P "$jobs" -L 1 nice -n 10 benchmarks/issue4/run_cfg.sh
+if [ "${2:-}" = "-" ]; then cat; else list; fi | xargs -P "$jobs" -L 1 nice -n 10 benchmarks/issue4/run_cfg.sh
