@@ -228,3 +228,35 @@ def test_log_transform_keeps_kappa_and_the_noise_ratio() -> None:
     assert g.std_err / g.std_sim == pytest.approx(s.std_err / s.std_sim)
     assert g.noise_real / g.noise_sim == pytest.approx(s.noise_real / s.noise_sim)
     assert g.mean_sim + g.mean_err == pytest.approx(np.log(0.0479)) and g.noise_real == pytest.approx(0.0073 / 0.0479)
+
+
+def test_probe_classifier_is_a_second_constraint_on_real_queries_and_the_recommendation() -> None:
+    """The flat-ground fall data say the whole box walks; the robustness probes fall where P > 1.2. The
+    probe classifier is the same FallGP on the probe outcomes (checked against a direct fit), its
+    probability is stored, and real queries and the recommendation need both constraints."""
+    rng = np.random.default_rng(2)
+    X = rng.random((120, 2)) * 2.0
+    cost = 2.0 - 0.5 * X[:, 0]  # lowest at large P, where the probe falls
+    delta = (np.arange(120) % 3 == 0).astype(int)
+    n = np.where(delta == 1, 1, 3)
+    sim = delta == 0
+    probe_k = (X[sim, 0] > 1.2).astype(float)
+    probe = FallData(X[sim], np.zeros(int(sim.sum())), probe_k, np.ones(int(sim.sum())))
+    flat = FallData(X, delta, np.zeros(120), n)
+    falls = FallData(X, delta, np.zeros(120), n, probe)
+    models = Models(Problem(B, {}, SPEC, X, delta, cost, np.random.default_rng(0), {}, falls))
+    s = models.safety
+    direct = fit_fall_model(probe, np.array([0.25, 0.25]), FallSpec())
+    grid = np.random.default_rng(3).random((50, 2)) * 2.0
+    np.testing.assert_allclose(s.p_probe(grid), direct.p_fall(grid, 0.0), rtol=1e-12)
+    assert models.fall_info["probe"]["falls"] == probe_k.sum()
+    fragile, robust = np.array([[1.8, 1.0]]), np.array([[0.8, 1.0]])
+    assert s.p_fall(fragile)[0] <= 0.05 and s.p_probe(fragile)[0] > 0.5
+    assert not s.real_allowed(fragile)[0] and not s.recommend_allowed(fragile)[0]
+    assert s.real_allowed(robust)[0] and s.recommend_allowed(robust)[0]
+    rec = recommend(B, SPEC, X, delta, cost, np.random.default_rng(0), falls=falls)
+    rec_flat = recommend(B, SPEC, X, delta, cost, np.random.default_rng(0), falls=flat)
+    assert rec_flat["x"][0] > 1.6 and "p_probe_fall" not in rec_flat  # without probes: the fragile corner
+    assert rec["x"][0] < 1.2 and rec["p_probe_fall"] <= 0.1
+    with pytest.raises(ValueError, match="delta 0"):
+        FallData(X, delta, np.zeros(120), n, FallData(X, delta, np.zeros(120), n))

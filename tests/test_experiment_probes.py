@@ -47,8 +47,10 @@ def test_probe_falls_count_towards_the_falls_and_never_the_cost(tmp_path):
     v0, a0 = costing.sim_value(cfg, params, runs)
     v, a = costing.sim_value(cfg, params, runs, probes=[_out(99.0, True)])
     assert v == v0 == pytest.approx(12.0 + nu)  # the probe's cost (99) is not in the average
-    assert (a0["falls"], a0["n_runs"]) == (0, 3) and (a["falls"], a["n_runs"]) == (1, 4)
-    assert a["probe_falls"] == 1 and len(a["probe_runs"]) == 1 and a["cost_known"]
+    assert (a0["falls"], a0["n_runs"]) == (0, 3) and (a["falls"], a["n_runs"]) == (0, 3)  # not the fall counts
+    assert a["probe_falls"] == 1 and a["probe_n"] == 1 and len(a["probe_runs"]) == 1 and a["cost_known"]
+    v, a = costing.sim_value(cfg, params, [_out(1.0, True)] * 3, probes=[_out(99.0, False)])
+    assert not a["cost_known"] and (a["falls"], a["n_runs"], a["probe_falls"]) == (3, 3, 0)
     clip = parse_config(_data(sim={"runner": TOY}, cost={"falls": "clip"}), tmp_path / "c.toml")
     with pytest.raises(ValueError, match="constraint"):
         costing.sim_value(clip, params, runs, probes=[_out(99.0, True)])
@@ -87,12 +89,12 @@ def _toy_run(tmp_path, name, probes, probe_norm, max_iter):
 
 
 def test_probes_keep_real_queries_and_the_recommendation_where_the_probe_walks(tmp_path):
-    """With one probe per evaluation no real query and no stored recommendation lies where the probe falls;
-    every sim evaluation stores its probe run with a seed of its own."""
-    done, reals, recs = _toy_run(tmp_path, "p28", 1, 2.8, 30)
+    """With three probes per evaluation no real query and no stored recommendation lies where the probe falls;
+    every sim evaluation stores its probe runs with seeds of their own."""
+    done, reals, recs = _toy_run(tmp_path, "p28", 3, 2.8, 30)
     sims = [t for t in done if t.source == "sim"]
-    assert sims and all(t.user_attrs["n_runs"] == 4 and len(t.user_attrs["probe_runs"]) == 1 for t in sims)
-    seeds = [t.user_attrs["probe_runs"][0]["seed"] for t in sims]
+    assert sims and all(t.user_attrs["n_runs"] == 3 and t.user_attrs["probe_n"] == 3 for t in sims)
+    seeds = [r["seed"] for t in sims for r in t.user_attrs["probe_runs"]]
     assert len(set(seeds)) == len(seeds)
     assert all(r["seed"] not in seeds for t in sims for r in t.user_attrs["runs"])
     assert any(t.user_attrs["probe_falls"] for t in sims)  # the probe did find the fragile region
@@ -102,8 +104,8 @@ def test_probes_keep_real_queries_and_the_recommendation_where_the_probe_walks(t
 
 def test_without_probes_the_same_run_goes_where_the_disturbed_robot_falls(tmp_path):
     """The control: probe-fragile beyond 1.8. Without probes real queries or recommendations go beyond it; with
-    one probe per evaluation none does (here the model finds no point safe enough: no real query at all)."""
+    three probes per evaluation none does."""
     _, reals0, recs0 = _toy_run(tmp_path, "off", 0, 1.8, 30)
     assert any(np.linalg.norm(x) > 1.8 for x in reals0 + recs0)
-    _, reals1, recs1 = _toy_run(tmp_path, "on", 1, 1.8, 30)
+    _, reals1, recs1 = _toy_run(tmp_path, "on", 3, 1.8, 30)
     assert all(np.linalg.norm(x) <= 1.8 for x in reals1 + recs1)

@@ -52,12 +52,16 @@ _LOG_SQRT_2PI = 0.5 * np.log(2.0 * np.pi)
 
 @dataclass
 class FallData:
-    """Fall outcomes: at ``X[i]`` from source ``delta[i]`` (1 real, 0 sim), ``k[i]`` of ``n[i]`` trials fell."""
+    """Fall outcomes: at ``X[i]`` from source ``delta[i]`` (1 real, 0 sim), ``k[i]`` of ``n[i]`` trials fell.
+
+    ``probe``: the outcomes of the simulation's robustness probes (runs under a disturbance, all ``delta``
+    0), or None; they train a classifier of their own (:class:`mfgait.bo.safety.Safety`), never this one."""
 
     X: np.ndarray
     delta: np.ndarray
     k: np.ndarray
     n: np.ndarray
+    probe: FallData | None = None
 
     def __post_init__(self) -> None:
         self.X = np.atleast_2d(np.asarray(self.X, dtype=float))
@@ -74,6 +78,11 @@ class FallData:
                 and np.all(self.k <= self.n) and np.all(self.k == np.round(self.k))
                 and np.all(self.n == np.round(self.n))):
             raise ValueError("fall data: need finite X and integer counts 0 <= k <= n with n >= 1")
+        if self.probe is not None:
+            if not isinstance(self.probe, FallData) or self.probe.probe is not None:
+                raise ValueError("fall data: probe must be a FallData without a probe of its own")
+            if len(self.probe) and (self.probe.X.shape[1] != self.X.shape[1] or np.any(self.probe.delta != 0)):
+                raise ValueError("fall data: probe outcomes need the same parameters and delta 0 (simulation)")
 
     @classmethod
     def empty(cls, d: int) -> FallData:

@@ -104,13 +104,21 @@ class Models:
         self.fall_info: dict[str, Any] = {}
         if pb.falls is not None:
             fspec = FallSpec.from_options(opts)
-            fgp = fit_fall_model(pb.falls, self.spec.resolved_lengthscales(pb.bounds), fspec)
+            ls = self.spec.resolved_lengthscales(pb.bounds)
+            fgp = fit_fall_model(pb.falls, ls, fspec)
+            probe = pb.falls.probe
+            pgp = fit_fall_model(probe, ls, fspec) if probe is not None and len(probe) else None
             self.safety = Safety(fgp, p_fall_real=_prob(opts, "p_fall_real", 0.05),
                                  p_safe=_prob(opts, "p_safe", 0.5),
-                                 p_fall_recommend=_prob(opts, "p_fall_recommend", 0.05))
+                                 p_fall_recommend=_prob(opts, "p_fall_recommend", 0.05),
+                                 probe_gp=pgp, p_probe_fall=_prob(opts, "p_probe_fall", 0.1))
             self.fall_info = {"n": len(pb.falls), "falls": float(pb.falls.k.sum()), "trials": float(pb.falls.n.sum()),
                               "newton_iterations": fgp.iterations, "converged": fgp.converged,
                               "p_fall_real": self.safety.p_fall_real, "p_safe": self.safety.p_safe}
+            if pgp is not None:
+                self.fall_info["probe"] = {"n": len(probe), "falls": float(probe.k.sum()),
+                                           "trials": float(probe.n.sum()), "converged": pgp.converged,
+                                           "p_probe_fall": self.safety.p_probe_fall}
 
     def cost(self, P: np.ndarray, delta: float) -> dict[str, np.ndarray]:
         """Predicted cost (cost units: mean, std, median) of a source at the rows of P."""
@@ -232,9 +240,9 @@ class ModelMethod(Method):
         argmax among the points more likely to walk than to fall (P_real <= p_safe), else the least risky."""
         s = models.safety
         p = s.p_fall(cand)
-        loose = p <= s.p_safe
+        loose = s.search_allowed(cand)
         if np.any(loose):
-            r = self._maximize(pb, acq, cand, lambda P: s.p_fall(P) <= s.p_safe, floor)
+            r = self._maximize(pb, acq, cand, s.search_allowed, floor)
             assert r is not None
             return (*r, f"no candidate with P_real(fall) <= {s.p_fall_real:g} and no simulation source: real query "
                         f"among the points with P_real(fall) <= {s.p_safe:g}")

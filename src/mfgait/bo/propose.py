@@ -71,7 +71,12 @@ def _check_falls(falls: FallData | None, d: int) -> FallData | None:
         raise ConfigError(f"falls must be a FallData (or None), got {type(falls).__name__}")
     if falls.X.shape[0] and falls.X.shape[1] != d:
         raise ConfigError(f"fall data has {falls.X.shape[1]} parameters for a {d}-dimensional box")
-    return FallData(falls.X.reshape(-1, d), falls.delta, falls.k, falls.n)
+    probe = falls.probe
+    if probe is not None:
+        if probe.X.shape[0] and probe.X.shape[1] != d:
+            raise ConfigError(f"probe fall data has {probe.X.shape[1]} parameters for a {d}-dimensional box")
+        probe = FallData(probe.X.reshape(-1, d), probe.delta, probe.k, probe.n)
+    return FallData(falls.X.reshape(-1, d), falls.delta, falls.k, falls.n, probe)
 
 
 def _check_costs(costs: dict[str, float], sources: tuple[str, ...]) -> dict[str, float]:
@@ -211,10 +216,11 @@ def _recommend(
         if not np.any(ok):
             pf = safety.p_fall(cand)
             i = int(np.argmin(pf))
+            robust = "" if safety.p_probe(cand[:1]) is None else f" and P_probe(fall) <= {safety.p_probe_fall:g}"
             out.update(x=None, mean=None, std=None, p_fall=None, safe=False,
                        p_fall_recommend=safety.p_fall_recommend,
                        least_risky={"x": cand[i].tolist(), "p_fall": float(pf[i])},
-                       note=f"no point with P_real(fall) <= {safety.p_fall_recommend:g} yet: no recommendation")
+                       note=f"no point with P_real(fall) <= {safety.p_fall_recommend:g}{robust} yet: no recommendation")
             return out
         else:
             # outside the allowed set the objective is raised by a margin above the whole range of m

@@ -25,6 +25,16 @@ boundary. So:
   simulation; a real-only method falls back to its least risky candidate and says so in ``info``;
 - the recommendation is the minimizer of the real posterior mean over ``P_real(fall) <= p_fall_recommend``.
 
+Robustness probes (``[sim] probes``): simulated runs under a disturbance, whose falls say which gains are
+fragile although they walk in the learning protocol. They get a classifier of their own (the same
+:class:`FallGP`, on the probe outcomes, all simulation) rather than entering the fall counts: folded into
+the counts, a probe that always falls reads as a fall rate of 1 / (N + 1), too close to the fall-free
+points' rate for a smooth classifier to separate (measured: on foot2d that version recommended gains 2.4%
+better than the default, docs/RESULTS.md). Like Gelbart, Snoek & Adams's several constraints, each is a
+separate classifier and a point must satisfy all: real queries and the recommendation also need
+``P_probe(fall) <= p_probe_fall`` (default 0.1, below the classifier's prior fall probability 0.16, so
+robustness has to be earned by probes that walked nearby), representers ``P_probe(fall) <= p_safe``.
+
 :class:`NoSafety` is the same interface without a fall model (the thesis's behaviour, bit for bit).
 """
 
@@ -52,6 +62,10 @@ class NoSafety:
     def recommend_allowed(self, P: np.ndarray) -> np.ndarray:
         return self.real_allowed(P)
 
+    def search_allowed(self, P: np.ndarray) -> np.ndarray:
+        """Points more likely to walk than to fall (representers, fallbacks)."""
+        return self.real_allowed(P)
+
     def representers(self, gp: MultiFidelityGP, bounds: np.ndarray, n: int, rng: np.random.Generator,
                      measure: str) -> tuple[np.ndarray, np.ndarray, dict]:
         zb, lmb = sample_representers(gp, bounds, n, rng, measure=measure)
@@ -67,24 +81,39 @@ class Safety(NoSafety):
     active = True
 
     def __init__(self, fall_gp: FallGP, p_fall_real: float = 0.05, p_safe: float = 0.5,
-                 p_fall_recommend: float = 0.05) -> None:
-        for name, v in (("p_fall_real", p_fall_real), ("p_safe", p_safe), ("p_fall_recommend", p_fall_recommend)):
+                 p_fall_recommend: float = 0.05, probe_gp: FallGP | None = None, p_probe_fall: float = 0.1) -> None:
+        for name, v in (("p_fall_real", p_fall_real), ("p_safe", p_safe), ("p_fall_recommend", p_fall_recommend),
+                        ("p_probe_fall", p_probe_fall)):
             if not (np.isfinite(v) and 0.0 < v <= 1.0):
                 raise ValueError(f"{name} must be in (0, 1], got {v!r}")
         self.fall_gp = fall_gp
+        self.probe_gp = probe_gp
         self.p_fall_real = float(p_fall_real)
         self.p_safe = float(p_safe)
         self.p_fall_recommend = float(p_fall_recommend)
+        self.p_probe_fall = float(p_probe_fall)
 
     def p_fall(self, P: np.ndarray) -> np.ndarray:
         """Predicted real fall probability at each row of P."""
         return self.fall_gp.p_fall(np.atleast_2d(P), 1.0)
 
+    def p_probe(self, P: np.ndarray) -> np.ndarray | None:
+        """Predicted fall probability of a robustness probe (a disturbed simulation) at each row of P, or None
+        without probe data."""
+        return None if self.probe_gp is None else self.probe_gp.p_fall(np.atleast_2d(P), 0.0)
+
+    def _robust(self, P: np.ndarray, threshold: float) -> np.ndarray:
+        pp = self.p_probe(P)
+        return np.ones(np.atleast_2d(P).shape[0], dtype=bool) if pp is None else pp <= threshold
+
     def real_allowed(self, P: np.ndarray) -> np.ndarray:
-        return self.p_fall(P) <= self.p_fall_real
+        return (self.p_fall(P) <= self.p_fall_real) & self._robust(P, self.p_probe_fall)
 
     def recommend_allowed(self, P: np.ndarray) -> np.ndarray:
-        return self.p_fall(P) <= self.p_fall_recommend
+        return (self.p_fall(P) <= self.p_fall_recommend) & self._robust(P, self.p_probe_fall)
+
+    def search_allowed(self, P: np.ndarray) -> np.ndarray:
+        return (self.p_fall(P) <= self.p_safe) & self._robust(P, self.p_safe)
 
     def representers(self, gp: MultiFidelityGP, bounds: np.ndarray, n: int, rng: np.random.Generator,
                      measure: str) -> tuple[np.ndarray, np.ndarray, dict]:
@@ -98,12 +127,12 @@ class Safety(NoSafety):
             zb, lmb = sample_representers(gp, bounds, n + (n + 3) // 4 if i == 0 else n, rng, measure=measure)
             Z.append(zb)
             L.append(lmb)
-            found += int(np.sum(self.p_fall(zb) <= self.p_safe))
+            found += int(np.sum(self.search_allowed(zb)))
             if found >= n:
                 break
         Z, L = np.vstack(Z), np.concatenate(L)
         p = self.p_fall(Z)
-        safe = p <= self.p_safe
+        safe = self.search_allowed(Z)
         info = {"representers_drawn": int(Z.shape[0]), "representers_safe": int(safe.sum()), "p_safe": self.p_safe}
         if safe.sum() >= 2:
             idx = np.flatnonzero(safe)[:n]
@@ -114,4 +143,9 @@ class Safety(NoSafety):
         return Z[idx], L[idx], info
 
     def describe(self, x: np.ndarray) -> dict:
-        return {"p_fall": float(self.p_fall(np.asarray(x, dtype=float)[None])[0])}
+        P = np.asarray(x, dtype=float)[None]
+        out = {"p_fall": float(self.p_fall(P)[0])}
+        pp = self.p_probe(P)
+        if pp is not None:
+            out["p_probe_fall"] = float(pp[0])
+        return out

@@ -128,10 +128,12 @@ class CostConfig:
 @dataclass
 class SafetyConfig:
     """[safety]: the fall constraint (``[cost] falls = "constraint"``): a real trial only where the predicted
-    P_real(fall) <= p_fall_real; the recommendation only where P_real(fall) <= p_fall_recommend."""
+    P_real(fall) <= p_fall_real; the recommendation only where P_real(fall) <= p_fall_recommend; with
+    robustness probes ([sim] probes) both also need P_probe(fall) <= p_probe_fall (mfgait.bo.safety)."""
 
     p_fall_real: float = 0.05
     p_fall_recommend: float = 0.05
+    p_probe_fall: float = 0.1
 
 
 @dataclass
@@ -628,8 +630,9 @@ def parse_config(data: dict, path: str | Path = "<config>") -> ExperimentConfig:
 
     sf = _Table(path, "safety", data.get("safety", {}))
     safety = SafetyConfig(p_fall_real=sf.number("p_fall_real", 0.05, positive=True),
-                          p_fall_recommend=sf.number("p_fall_recommend", 0.05, positive=True))
-    for key in ("p_fall_real", "p_fall_recommend"):
+                          p_fall_recommend=sf.number("p_fall_recommend", 0.05, positive=True),
+                          p_probe_fall=sf.number("p_probe_fall", 0.1, positive=True))
+    for key in ("p_fall_real", "p_fall_recommend", "p_probe_fall"):
         if getattr(safety, key) > 1.0:
             raise sf.error(key, getattr(safety, key), "a probability must be in (0, 1]")
     sf.finish()

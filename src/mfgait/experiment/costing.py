@@ -47,8 +47,8 @@ def sim_value(cfg: ExperimentConfig, params: dict[str, float], outcomes: list[Tr
 
     ``source="real"`` when the simulation stands in for the real source (``[real] backend = "sim"``): the
     clip then uses the real source's prior mean. ``probes`` (``[sim] probes``, falls = "constraint" only) are
-    robustness runs under a disturbance: they add to the fall count (``falls`` of ``n_runs``, which the fall
-    model reads) and never to the cost, which stays the average of the undisturbed runs that walked.
+    robustness runs under a disturbance: stored as ``probe_falls`` of ``probe_n`` (the robustness classifier's
+    data, :mod:`mfgait.bo.safety`) and ``probe_runs``; they change neither the cost nor ``falls`` / ``n_runs``.
     """
     if probes and cfg.cost.falls != "constraint":
         raise ValueError('robustness probes need falls = "constraint"')
@@ -75,8 +75,8 @@ def sim_value(cfg: ExperimentConfig, params: dict[str, float], outcomes: list[Tr
     attrs: dict[str, Any] = {
         "runs": [o.to_dict() for o in outcomes],
         "run_costs": [float(o.cost) if math.isfinite(o.cost) else None for o in outcomes],
-        "falls": int(sum(o.fell for o in outcomes) + sum(o.fell for o in probes)),
-        "n_runs": len(outcomes) + len(probes),
+        "falls": int(sum(o.fell for o in outcomes)),
+        "n_runs": len(outcomes),
         "average": cfg.sim.average,
         "integral": avg,
         "penalty": nu,
@@ -88,6 +88,7 @@ def sim_value(cfg: ExperimentConfig, params: dict[str, float], outcomes: list[Tr
     if probes:
         attrs["probe_runs"] = [o.to_dict() for o in probes]
         attrs["probe_falls"] = int(sum(o.fell for o in probes))
+        attrs["probe_n"] = len(probes)
     return value, attrs
 
 

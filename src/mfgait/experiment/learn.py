@@ -103,6 +103,8 @@ def study_options(cfg: ExperimentConfig, method: str) -> dict[str, Any]:
     }
     if cfg.cost.falls == "constraint":
         opts.update(p_fall_real=cfg.safety.p_fall_real, p_fall_recommend=cfg.safety.p_fall_recommend)
+        if cfg.sim.probes:
+            opts["p_probe_fall"] = cfg.safety.p_probe_fall
     if method == "random":
         opts["rho"] = 0.125
     return opts
@@ -357,9 +359,9 @@ class Learner:
             attrs["backend"] = "sim"
             attrs["fell"] = bool(attrs["falls"])
         done = self.study.tell(trial, value, user_attrs=attrs)
-        note = f"{attrs['falls']}/{attrs['n_runs']} fell" if attrs["falls"] else f"{attrs['n_runs']} runs"
+        note = f"{attrs['falls']}/{len(outcomes)} fell" if attrs["falls"] else f"{len(outcomes)} runs"
         if probes:
-            note += f" ({len(probes)} probe{'s' if len(probes) > 1 else ''})"
+            note += f", probe {attrs['probe_falls']}/{len(probes)} fell"
         self.progress(done, note, time.perf_counter() - t0)
         return True
 

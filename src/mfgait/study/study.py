@@ -157,6 +157,15 @@ def fall_outcome(t: Trial) -> tuple[int, int] | None:
     return None
 
 
+def probe_outcome(t: Trial) -> tuple[int, int] | None:
+    """``(k, n)``: k of the simulated trial's n robustness probes fell (``probe_falls`` of ``probe_n``), or None."""
+    ua = t.user_attrs
+    if t.source != "sim" or ua.get("probe_falls") is None or not ua.get("probe_n"):
+        return None
+    n = int(ua["probe_n"])
+    return min(int(ua["probe_falls"]), n), n
+
+
 class Study:
     """A persistent ask/tell optimization study. Use :meth:`create` or :meth:`load`, not the constructor."""
 
@@ -344,7 +353,8 @@ class Study:
         mode: a trial whose runs all fell (a fallen real trial, a simulation batch with k = n) has an unknown
         cost and is left out of (X, delta, y); every trial with a fall outcome (:func:`fall_outcome`) enters
         the fall data; a partly fallen simulation batch enters both (its told value is the cost of the runs
-        that did not fall, see ``mfgait.experiment.costing``)."""
+        that did not fall, see ``mfgait.experiment.costing``); the robustness probes of simulated trials
+        (:func:`probe_outcome`) are the fall data's ``probe``."""
         done = self.complete_trials() if done is None else done
         d = len(self._params)
         if self.fall_mode != "constraint":
@@ -358,9 +368,16 @@ class Study:
         y = np.array([t.value for t in keep], dtype=float)
         if self.fall_mode != "constraint":
             return X, delta, y, None
+        probes = [(t, o) for t in done if (o := probe_outcome(t)) is not None]
+        probe = None
+        if probes:
+            probe = FallData(np.array([t.x for t, _ in probes], dtype=float).reshape(-1, d), np.zeros(len(probes)),
+                             np.array([o[0] for _, o in probes], dtype=float),
+                             np.array([o[1] for _, o in probes], dtype=float))
         falls = FallData(np.array([t.x for t, _ in outs], dtype=float).reshape(-1, d),
                          np.array([t.delta for t, _ in outs], dtype=int),
-                         np.array([o[0] for _, o in outs], dtype=float), np.array([o[1] for _, o in outs], dtype=float))
+                         np.array([o[0] for _, o in outs], dtype=float), np.array([o[1] for _, o in outs], dtype=float),
+                         probe)
         return X, delta, y, falls
 
     def best_real(self) -> Trial | None:
