@@ -17,6 +17,7 @@ sed -E "s/^seed = [0-9]+$/seed = $seed/" "$src" > "$tmp"
 grep -q "^seed = $seed$" "$tmp"
 mv "$tmp" "$cfg"
 tag=$exp-$method-s$seed
+if [ -n "${SKIP_DONE:-}" ] && [ -e "$out/$tag.learn.log" ]; then echo "$tag: already run or running, skipped"; exit 0; fi
 study=$out/$tag.db
 t0=$(date +%s.%N)
 mfgait learn "$cfg" --study "$study" --method "$method" --no-calibration --report "$out/$tag-report" > "$out/$tag.learn.log" 2>&1
