@@ -55,14 +55,14 @@ def test_costing_constraint_mode_uses_only_the_runs_that_walked(tmp_path):
     assert v == pytest.approx(min((10.0 + 14.0 + jm - nu) / 3 + nu, jm)) and a["cost_known"]
 
 
-def _study_with_falls(tmp_path, mode: str, name: str):
+def _study_with_falls(tmp_path, mode: str, name: str, fit: bool = False, transform: str | None = None):
     """A 1-D-like line of real trials: low costs walking, then falls told as J_max (as learn stores them).
     The model's hyperparameters are fixed (fit False; a MAP fit is the default since the hyperfit merge): the
     clip-mode dip this regression test reproduces is a property of these lengthscales."""
     s = Study.create(tmp_path / f"{name}.db", {"a": (0.0, 1.0), "b": (0.0, 1.0)}, {"sim": 1.0, "real": 3.0},
                      model={"lengthscales": [0.12, 0.12], "std_sim": 6.0, "std_err": 3.0, "noise_sim": 0.1,
-                            "noise_real": 0.3, "mean_sim": 20.0, "mean_err": 0.0, "fit": False},
-                     options={"falls": mode})
+                            "noise_real": 0.3, "mean_sim": 20.0, "mean_err": 0.0, "fit": fit},
+                     options={"falls": mode, **({"transform": transform} if transform else {})})
     jmax = 45.0
     for a in np.linspace(0.05, 0.95, 10):
         fell = a > 0.62
@@ -91,6 +91,28 @@ def test_fall_trials_never_push_the_cost_posterior_below_the_observations(tmp_pa
         s.close()
     assert lows["clip"] < 0  # the defect, reproduced
     assert lows["constraint"] >= 0
+
+
+def test_with_the_default_fitted_log_model_no_dip_where_the_robot_is_likely_to_walk(tmp_path):
+    """The same line with learn's default model (MAP-fitted hyperparameters, log-cost GP). Over the points more
+    likely to walk than to fall (P_real(fall) <= p_safe = 0.5, where Entropy Search's p_min lives) the
+    posterior mean stays above the lowest observed cost minus 3 noise stds. Its global minimum lies in the
+    fall region, where no cost was observed: the fitted GP continues the observed downward trend there
+    (12 - 6a reaches 8.2 at the boundary a = 0.63); that is extrapolation, not a dip pulled by the falls,
+    and neither p_min nor the recommendation looks there."""
+    from mfgait.bo.methods import Models, Problem
+
+    grid = np.stack([np.linspace(0, 1, 401), np.full(401, 0.5)], 1)
+    s = _study_with_falls(tmp_path, "constraint", "fitlog", fit=True, transform="log")
+    X, d, y, falls = s.model_data()
+    known_real = [t.value for t in s.complete_trials() if t.source == "real" and not t.user_attrs["fell"]]
+    models = Models(Problem(s.bounds, {}, s.model, X, d, y, np.random.default_rng(0), dict(s.options), falls))
+    m = models.cost(grid, 1.0)["mean"]
+    walks = models.safety.p_fall(grid) <= models.safety.p_safe
+    assert walks.sum() > 100 and grid[walks, 0].max() < 0.75  # the model sees the fall boundary near a = 0.63
+    assert m[walks].min() >= min(known_real) - 3 * s.model.noise_real
+    assert grid[np.argmin(m), 0] > grid[walks, 0].max()  # the global minimum is in the unobserved fall region
+    s.close()
 
 
 def test_model_data_in_constraint_mode(tmp_path):
