@@ -16,7 +16,7 @@ if sys.platform.startswith("linux"):  # headless rendering (EGL); must be set be
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sim", help="the MuJoCo robot: model info, one trial, gain scans",
                        description="The simulated igus Humanoid Open Platform walking with the NimbRo gait and "
-                       "Fused Feedback (worlds: sim, proxy).")
+                       "Fused Feedback (worlds: sim, proxy and the shipped reality proxies, docs/SIM.md).")
     ssub = p.add_subparsers(dest="sim_command", metavar="SUBCOMMAND")
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
@@ -37,6 +37,24 @@ def register(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--log", type=Path, default=None, metavar="PATH.csv", help="write the 100 Hz trial log")
     tr.add_argument("--video", type=Path, default=None, metavar="PATH.gif|.mp4", help="render a video")
     tr.set_defaults(func=run_trial_cmd)
+
+    fe = ssub.add_parser("fit-expected", help="refit the expected fused angles of a world (or from real logs)",
+                         description="Refit the gait's expected fused pitch and roll as an operator does on a real "
+                         "robot: walk with the feedback off and fit offset + mag sin(mu - phase) to the fused "
+                         "angles (in the world, without its pushes; or from --log files of a real robot). "
+                         "--out writes them as the [expected] table of a world TOML (docs/SIM.md).")
+    _world_args(fe)
+    _trial_args(fe)
+    fe.add_argument("--trials", type=int, default=5, help="feedback-free trials in the world (default 5)")
+    fe.add_argument("--seed", type=int, default=1000, help="seed of the first trial (default 1000)")
+    fe.add_argument("--log", action="append", default=[], type=Path, metavar="LOG.csv",
+                    help="fit from recorded feedback-free walking logs instead (real-log format with a phase "
+                    "column; repeatable)")
+    fe.add_argument("--out", type=Path, default=None, metavar="WORLD.toml",
+                    help="write the fit as the [expected] table of this world file (updated in place if it exists, "
+                    "else a new file extending --world / --world-config)")
+    fe.add_argument("--json", action="store_true", help="print the fit as JSON")
+    fe.set_defaults(func=run_fit_expected_cmd)
 
     sc = ssub.add_parser("scan", help="2D grid scan of two gains (mean cost over seeds), figure + CSV")
     _world_args(sc, multiple=True)
@@ -64,7 +82,8 @@ def _world_args(p: argparse.ArgumentParser, multiple: bool = False) -> None:
     if multiple:
         p.add_argument("--world", action="append", default=None, help="sim or proxy (repeat for both; default sim)")
     else:
-        p.add_argument("--world", default="sim", help="sim (default) or proxy")
+        p.add_argument("--world", default="sim",
+                       help="sim (default), proxy, a shipped reality (e.g. proxy_lab; docs/SIM.md) or a world TOML")
     p.add_argument("--world-config", type=Path, default=None, metavar="PATH.toml",
                    help="TOML with world overrides (keys of mfgait.sim.world.WorldConfig)")
     p.add_argument("--push", default=None, metavar="FORCE@TIME[:DURATION[:DIRECTION]]",
@@ -231,6 +250,36 @@ def run_trial_cmd(args: argparse.Namespace) -> int:
         rec.save(args.video)
         rec.close()
         print(f"wrote {args.video} ({len(rec.frames)} frames)")
+    return 0
+
+
+def run_fit_expected_cmd(args: argparse.Namespace) -> int:
+    from mfgait.sim.expected_fit import fit_from_logs, fit_in_world, write_expected
+
+    if args.log:
+        from mfgait.cost.logfile import read_log
+
+        fit = fit_from_logs([read_log(p) for p in args.log], source=", ".join(map(str, args.log)))
+        base = str(args.world_config) if args.world_config is not None else args.world
+        where = f"{len(args.log)} log file(s)"
+    else:
+        world = _world(args.world, args)
+        fit = fit_in_world(world, args.trials, args.seed, trial=_trial(args))
+        base = str(args.world_config) if args.world_config is not None else args.world
+        where = f"world {world.name!r}, robot {fit.robot}, {fit.logs} feedback-free trials"
+    vals = fit.expected.to_dict()
+    if args.json:
+        print(json.dumps({"expected": vals, "robot": fit.robot, "residual_pitch": fit.residual_pitch,
+                          "residual_roll": fit.residual_roll, "samples": fit.samples, "trials": fit.logs,
+                          "skipped_falls": fit.skipped_falls}, indent=2))
+    else:
+        print(f"fitted on {where} ({fit.samples} samples, {fit.skipped_falls} fallen skipped)")
+        print("expected: " + ", ".join(f"{k} = {v:.4f}" for k, v in vals.items()))
+        print(f"residual std: pitch {fit.residual_pitch:.4f} rad, roll {fit.residual_roll:.4f} rad")
+    if args.out is not None:
+        seeds = "" if args.log else f", seeds {args.seed}..{args.seed + args.trials - 1}"
+        write_expected(args.out, fit, base=base, note=f"refitted by mfgait sim fit-expected ({where}{seeds})")
+        print(f"wrote {args.out}", file=sys.stderr if args.json else sys.stdout)
     return 0
 
 

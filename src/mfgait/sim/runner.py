@@ -119,8 +119,9 @@ class SimRunner:
         self.robot = rd = load_robot(robot if robot is not None else self.world.robot)
         self.gait_config = gait or rd.gait
         self.feedback_config = feedback or FeedbackConfig()
-        self.expected = expected if expected is not None else rd.expected
         w = self.world
+        # the world's expected angles (an operator's refit on that robot) over the robot's; ``expected`` wins
+        self.expected = expected if expected is not None else w.expected_for(rd.name, rd.expected)
         self.model = m = rd.compile(w.obstacles)
         self.data = mujoco.MjData(m)
         self.idx = idx = RobotIndex.of(m, rd)
@@ -141,6 +142,8 @@ class SimRunner:
             m.actuator_gainprm[a, 0] = kp
             m.actuator_biasprm[a, 1] = -kp
         m.dof_damping[idx.dof] *= w.servo_damping_scale
+        if w.servo_torque_scale != 1.0:
+            m.actuator_forcerange[:] *= w.servo_torque_scale
         m.body_mass[idx.trunk] += w.trunk_mass_offset
         m.body_ipos[idx.trunk] += np.asarray(w.trunk_com_offset)
         for g in idx.soles:
@@ -174,6 +177,19 @@ class SimRunner:
             key = [int(seed), w.world_seed, 102] if w.pushes.seed is None else [w.pushes.seed, 102]
             out += draw_pushes(w.pushes, np.random.default_rng(key))
         return sorted(out)
+
+    def latencies(self, seed: int) -> tuple[int, int]:
+        """The trial's sensor and actuation latency (ticks): the world's, or drawn uniformly from its
+        ``[lo, hi]`` ranges with ``default_rng([seed, world_seed, 103])`` (only when a range is given, so a
+        world with fixed latencies draws nothing and its trials stay as they were)."""
+        from mfgait.sim.world import latency_range
+
+        w = self.world
+        (s0, s1), (a0, a1) = latency_range(w.sensor_latency), latency_range(w.actuation_latency)
+        if s0 == s1 and a0 == a1:
+            return s0, a0
+        rng = np.random.default_rng([int(seed), w.world_seed, 103])
+        return int(rng.integers(s0, s1 + 1)), int(rng.integers(a0, a1 + 1))
 
     # ------------------------------------------------------------------------------------------ one trial
     def run(self, gains: dict[str, float] | GainMatrix | None = None, seed: int = 0,
@@ -224,8 +240,9 @@ class SimRunner:
         n = int(round(trial.duration / CONTROL_DT))
         fwd_tick = int(round(trial.walk_in_place / CONTROL_DT))
         sense = sensor.start_walk(rng)  # true+noise: its draws from the trial stream, where they always were
-        sens_q: deque[tuple[float, float]] = deque(maxlen=w.sensor_latency + 1)
-        act_q: deque[list[float]] = deque(maxlen=w.actuation_latency + 1)
+        sens_lat, act_lat = self.latencies(seed)
+        sens_q: deque[tuple[float, float]] = deque(maxlen=sens_lat + 1)
+        act_q: deque[list[float]] = deque(maxlen=act_lat + 1)
         backlash = w.servo_backlash
         has_offsets = any(o != 0.0 for o in offsets)
         qadr = idx.qpos
@@ -308,6 +325,8 @@ class SimRunner:
             forward_start=trial.walk_in_place, fell=fell, fall_time=fall_time,
             meta={"world": w.name, "seed": int(seed), "gains": gm.to_dict(nonzero_only=True),
                   "trial": asdict(replace(trial, fall_height=fall_height)), "joint_names": list(self.joint_names),
+                  **({"latency": {"sensor": sens_lat, "actuation": act_lat}}
+                     if isinstance(w.sensor_latency, tuple) or isinstance(w.actuation_latency, tuple) else {}),
                   **({} if self.robot.name == DEFAULT_ROBOT else {"robot": self.robot.name})},
         )
         sim_time = trial.settle + n_done * CONTROL_DT

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from mfgait.errors import ConfigError
+from mfgait.gait.feedback import ExpectedAngles
 from mfgait.sim import disturbances as _dist
 from mfgait.sim.disturbances import PushSequence, SoftGround
 
@@ -54,11 +55,14 @@ class WorldConfig:
     imu_bias_std: float = 0.002  # std of a per-trial constant offset on the fused pitch/roll (rad)
     imu_mount_pitch: float = 0.0  # systematic IMU mounting error, pitch (rad)
     imu_mount_roll: float = 0.0  # systematic IMU mounting error, roll (rad)
-    sensor_latency: int = 0  # fused angles reach the gait this many 10 ms ticks late
+    # fused angles reach the gait this many 10 ms ticks late; (lo, hi): drawn per trial, uniform integers in
+    # [lo, hi], from the stream [seed, world_seed, 103] (the other draws do not move)
+    sensor_latency: int | tuple[int, int] = 0
     # --- actuation
-    actuation_latency: int = 0  # joint targets reach the servos this many ticks late
+    actuation_latency: int | tuple[int, int] = 0  # joint targets reach the servos this many ticks late (or a range)
     servo_kp_scale: float = 1.0  # servo stiffness relative to effort * kp_full (MX-106 54, MX-64 30 Nm/rad)
     servo_damping_scale: float = 1.0  # joint damping (back-EMF + viscous) relative to the BAM values
+    servo_torque_scale: float = 1.0  # servo torque limit relative to the robot's servo classes (MX-106 11.1 Nm)
     servo_backlash: float = 0.0  # half-width of the gear backlash / position deadband (rad)
     joint_offset_std: float = 0.0  # std of fixed joint calibration offsets, drawn from world_seed (rad)
     # --- body
@@ -73,6 +77,12 @@ class WorldConfig:
     init_joint_noise: float = 0.005  # std of the initial joint angle perturbation (rad)
     init_tilt_noise: float = 0.005  # std of the initial trunk pitch/roll perturbation (rad)
     world_seed: int = 12345  # seed of the fixed (systematic) draws such as the joint offsets
+    # --- the gait's calibration on this robot: expected fused angles (keys of mfgait.gait.feedback.ExpectedAngles,
+    # rad) replacing the robot's [expected] ones key by key; None = the robot's. ``expected_robot``: the robot
+    # they were fitted for (the table's ``robot`` key); another robot in this world is a ConfigError. Refit with
+    # ``mfgait sim fit-expected`` (mfgait.sim.expected_fit), as an operator refits them on a real robot.
+    expected: dict[str, float] | None = None
+    expected_robot: str | None = None
     # --- disturbances
     push: Push | None = None
     obstacles: tuple[Obstacle, ...] = field(default_factory=tuple)
@@ -109,20 +119,24 @@ class WorldConfig:
                   "init_joint_noise", "init_tilt_noise")
         for n in nonneg:
             v = getattr(self, n)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+            if isinstance(v, bool) or not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
                 raise ConfigError(f"{source}: world.{n} must be a finite number >= 0, got {v!r}")
         for n in ("sensor_latency", "actuation_latency"):
+            latency_range(getattr(self, n), f"{source}: world.{n}")
+        for n in ("servo_kp_scale", "servo_damping_scale", "servo_torque_scale", "foot_friction",
+                  "contact_timeconst", "contact_dampratio"):
             v = getattr(self, n)
-            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 20:
-                raise ConfigError(f"{source}: world.{n} must be an integer number of ticks in [0, 20], got {v!r}")
-        for n in ("servo_kp_scale", "servo_damping_scale", "foot_friction", "contact_timeconst",
-                  "contact_dampratio"):
-            v = getattr(self, n)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+            if isinstance(v, bool) or not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ConfigError(f"{source}: world.{n} must be a finite number > 0, got {v!r}")
         if self.contact_timeconst < 0.004:
             raise ConfigError(f"{source}: world.contact_timeconst must be >= 0.004 s (2 physics steps), got "
                               f"{self.contact_timeconst!r}")
+        for n in ("imu_mount_pitch", "imu_mount_roll", "trunk_mass_offset", "world_seed"):
+            v = getattr(self, n)
+            if isinstance(v, bool) or not (isinstance(v, int | float) and math.isfinite(v)):
+                raise ConfigError(f"{source}: world.{n} must be a finite number, got {v!r}")
+        if isinstance(self.world_seed, float) or self.world_seed < 0:
+            raise ConfigError(f"{source}: world.world_seed must be an integer >= 0, got {self.world_seed!r}")
         if self.trunk_mass_offset <= -1.5:
             raise ConfigError(f"{source}: world.trunk_mass_offset must be > -1.5 kg, got {self.trunk_mass_offset!r}")
         _dist.validate_disturbances(self, source)
@@ -162,9 +176,20 @@ class WorldConfig:
             elif k == "soft_ground":
                 out[k] = _dist.parse_soft_ground(v, source)
             elif k == "trunk_com_offset":
-                if len(v) != 3:
-                    raise ConfigError(f"{source}: world.trunk_com_offset must have 3 entries, got {v!r}")
+                if (not isinstance(v, list | tuple) or len(v) != 3
+                        or not all(isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+                                   for x in v)):
+                    raise ConfigError(f"{source}: world.trunk_com_offset must be 3 finite numbers (m), got {v!r}")
                 out[k] = tuple(float(x) for x in v)
+            elif k in ("sensor_latency", "actuation_latency"):
+                lo, hi = latency_range(v, f"{source}: world.{k}")
+                out[k] = lo if lo == hi and not isinstance(v, list | tuple) else (lo, hi)
+            elif k == "expected":
+                out["expected"], out["expected_robot"] = parse_expected(v, source)
+            elif k == "expected_robot":
+                if v is not None and not isinstance(v, str):
+                    raise ConfigError(f"{source}: world.expected_robot must be a robot name, got {v!r}")
+                out[k] = v
             elif k == "name":
                 out[k] = str(v)
             elif k == "robot":
@@ -183,6 +208,58 @@ class WorldConfig:
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+    def expected_for(self, robot_name: str, robot_expected: ExpectedAngles) -> ExpectedAngles:
+        """The expected fused angles of this world for a robot: its ``expected`` keys over the robot's.
+
+        Raises ConfigError when they were fitted for another robot (``expected_robot``)."""
+        if not self.expected:
+            return robot_expected
+        if self.expected_robot is not None and self.expected_robot != robot_name:
+            raise ConfigError(
+                f"world {self.name!r}: its expected angles were fitted for robot {self.expected_robot!r}, but the "
+                f"world runs robot {robot_name!r}; refit them (mfgait sim fit-expected --robot {robot_name} ...) or "
+                "drop them (expected = {})")
+        return replace(robot_expected, **self.expected)
+
+
+def latency_range(v: Any, source: str = "world.sensor_latency") -> tuple[int, int]:
+    """``(lo, hi)`` ticks of a latency given as an integer or ``[lo, hi]`` (0 <= lo <= hi <= 20)."""
+    def tick(x: Any) -> int:
+        if isinstance(x, float) and x.is_integer():
+            x = int(x)
+        if isinstance(x, bool) or not isinstance(x, int) or not 0 <= x <= 20:
+            raise ConfigError(f"{source} must be an integer number of ticks in [0, 20] or a range [lo, hi] of them, "
+                              f"got {v!r}")
+        return x
+
+    if isinstance(v, list | tuple):
+        if len(v) != 2:
+            raise ConfigError(f"{source} must be an integer number of ticks or a range [lo, hi], got {v!r}")
+        lo, hi = tick(v[0]), tick(v[1])
+        if lo > hi:
+            raise ConfigError(f"{source}: range [lo, hi] needs lo <= hi, got {v!r}")
+        return lo, hi
+    t = tick(v)
+    return t, t
+
+
+def parse_expected(v: Any, source: str) -> tuple[dict[str, float] | None, str | None]:
+    """A world's ``expected`` table: keys of :class:`ExpectedAngles` (rad) and optionally ``robot`` (the robot
+    they were fitted for). ``{}``, ``false`` or ``none`` mean the robot's own expected angles."""
+    if v is None or v is False or v == "none":
+        return None, None
+    if not isinstance(v, dict):
+        raise ConfigError(f"{source}: world.expected must be a table of expected-angle constants, got {v!r}")
+    v = dict(v)
+    robot = v.pop("robot", None)
+    if robot is not None and (not isinstance(robot, str) or not robot):
+        raise ConfigError(f"{source}: world.expected.robot must be a robot name, got {robot!r}")
+    for k, x in v.items():
+        if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
+            raise ConfigError(f"{source}: world.expected.{k} must be a finite number (rad), got {x!r}")
+    ExpectedAngles.from_dict(v, f"{source}: world.expected")  # unknown keys
+    return ({k: float(x) for k, x in v.items()} or None), (robot if v else None)
 
 
 #: The nominal simulation world.
@@ -217,29 +294,74 @@ PROXY_WORLD = WorldConfig(
 
 WORLDS: dict[str, WorldConfig] = {"sim": SIM_WORLD, "proxy": PROXY_WORLD}
 
+#: Where the shipped world files live (``<name>.toml``; docs/SIM.md "Reality gallery").
+WORLDS_DIR = Path(__file__).resolve().parent / "worlds"
 
-def get_world(name: str | WorldConfig, overrides: dict[str, Any] | None = None,
+
+def shipped_worlds() -> list[str]:
+    """The names of all shipped worlds: ``sim``, ``proxy`` and the world files of :data:`WORLDS_DIR`."""
+    files = sorted(p.stem for p in WORLDS_DIR.glob("*.toml")) if WORLDS_DIR.is_dir() else []
+    return list(WORLDS) + [f for f in files if f not in WORLDS]
+
+
+def get_world(name: str | Path | WorldConfig, overrides: dict[str, Any] | None = None,
               source: str = "<overrides>") -> WorldConfig:
-    """The named world (``sim`` or ``proxy``), optionally with overrides."""
-    if isinstance(name, WorldConfig):
-        w = name
-    else:
-        if name not in WORLDS:
-            raise ConfigError(f"unknown world {name!r}; known: {', '.join(WORLDS)}")
-        w = WORLDS[name]
+    """The world ``name`` (``sim``, ``proxy``, a shipped world file's name or the path of a world TOML),
+    optionally with overrides. An override ``base`` (a world name or a world TOML's path) replaces ``name``:
+    that is how a config's ``[real.world] base = "proxy_lab"`` picks a shipped reality."""
+    overrides = dict(overrides or {})
+    if "base" in overrides:
+        name = overrides.pop("base")
+        if not isinstance(name, str) or not name:
+            raise ConfigError(f"{source}: world.base must be a world name ({', '.join(shipped_worlds())}) or the "
+                              f"path of a world TOML, got {name!r}")
+    w = _resolve(name, source, ())
     return w.with_overrides(overrides, source) if overrides else w
 
 
+def _resolve(name: str | Path | WorldConfig, source: str, chain: tuple[str, ...]) -> WorldConfig:
+    if isinstance(name, WorldConfig):
+        return name
+    key = str(name)
+    if key in WORLDS:
+        return WORLDS[key]
+    if key in chain:
+        raise ConfigError(f"{source}: world {key!r} extends itself (base chain: {' -> '.join((*chain, key))})")
+    shipped = WORLDS_DIR / f"{key}.toml"
+    if "/" not in key and not key.endswith(".toml") and shipped.is_file():
+        return _load(shipped, "sim", (*chain, key))
+    p = Path(key)
+    if p.suffix == ".toml":
+        if not p.is_file():
+            raise ConfigError(f"{source}: world file {key!r} not found")
+        return _load(p, "proxy", (*chain, key))
+    raise ConfigError(f"{source}: unknown world {key!r}; known: {', '.join(shipped_worlds())} (or the path of a "
+                      "world TOML)")
+
+
 def load_world_toml(path: str | Path, base: str = "proxy") -> WorldConfig:
-    """Load a world from a TOML file: top-level keys (or a ``[world]`` table) override world ``base``."""
-    path = Path(path)
+    """Load a world from a TOML file: top-level keys (or a ``[world]`` table) override world ``base`` (the
+    file's own ``base`` key wins: a world name, or a world TOML relative to this file)."""
+    return _load(Path(path), base, (str(path),))
+
+
+def _load(path: Path, base: str, chain: tuple[str, ...]) -> WorldConfig:
     try:
         data = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise ConfigError(f"{path}: cannot read world config: {exc}") from None
     data = data.get("world", data)
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: [world] must be a table, got {data!r}")
+    data = dict(data)
     base = data.pop("base", base)
+    if not isinstance(base, str) or not base:
+        raise ConfigError(f"{path}: base = {base!r}: expected a world name ({', '.join(shipped_worlds())}) or the "
+                          "path of a world TOML")
+    if base.endswith(".toml") and not Path(base).is_absolute():
+        base = str(path.parent / base)  # a world file relative to this one
     robot = data.get("robot")
     if isinstance(robot, str) and not Path(robot).is_absolute() and (path.parent / robot).is_dir():
         data["robot"] = str((path.parent / robot).resolve())  # a robot directory relative to the TOML file
-    return get_world(base, data, source=str(path))
+    w = _resolve(base, str(path), chain)
+    return w.with_overrides(data, source=str(path)) if data else w
