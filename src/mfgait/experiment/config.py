@@ -399,6 +399,26 @@ def _sensing_and_protocol(t: _Table, world: dict[str, Any]) -> dict[str, Any]:
     return world
 
 
+def _world_table(t: _Table, base_dir: Path) -> dict[str, Any]:
+    """``world``: a table of world overrides, or a string naming the world (a shipped world such as
+    ``"proxy_lab"`` or a world TOML), the same as ``{base = "..."}``. A ``base`` that is a TOML path is taken
+    relative to the config file (mfgait.sim.world.get_world)."""
+    value = t.data.get("world")
+    if isinstance(value, str):
+        t.used.add("world")
+        world: dict[str, Any] = {"base": value}
+    else:
+        world = t.table("world")
+    base = world.get("base")
+    if isinstance(base, str) and base.endswith(".toml") and not Path(base).is_absolute():
+        world["base"] = str((base_dir / base).resolve())
+    if "base" in world:
+        from mfgait.sim.world import get_world
+
+        get_world("sim", {"base": world["base"]}, source=t.where("world"))  # a bad world fails here, named
+    return world
+
+
 def check_gain_name(t: _Table, name: str, value: Any) -> None:
     if not _GAIN_RE.match(name):
         raise ConfigError(
@@ -510,7 +530,7 @@ def parse_config(data: dict, path: str | Path = "<config>") -> ExperimentConfig:
         trials=st.integer("trials", 5, minimum=1),
         average=st.string("average", "mean", AVERAGES),
         workers=st.integer("workers", 2, minimum=1),
-        world=_sensing_and_protocol(st, st.table("world")),
+        world=_sensing_and_protocol(st, _world_table(st, path.parent)),
         runner=_runner(st),
         executor=st.string("executor", "process", EXECUTORS),
         scheduler=st.string("scheduler", None),
@@ -533,7 +553,7 @@ def parse_config(data: dict, path: str | Path = "<config>") -> ExperimentConfig:
         params_via=rt.string("params_via", "file", ("file", "stdin")),
         timeout=rt.number("timeout", None, positive=True),
         grace_seconds=rt.number("grace_seconds", 5.0, positive=True),
-        world=rt.table("world"),
+        world=_world_table(rt, path.parent),
         asynchronous=rt.boolean("async", False),
     )
     real.world = _sensing_and_protocol(rt, real.world)
