@@ -2,7 +2,8 @@
 
 Runs feedback-free trials in the sim world and fits ``offset + mag sin(mu - phase)`` to the measured fused
 pitch and roll after the start blend (t >= 1 s). The printed values are the source of the robot's
-``[expected]`` table in its robot.toml (``mfgait.sim.runner.DEFAULT_EXPECTED`` for the igus HOP).
+``[expected]`` table in its robot.toml (``mfgait.sim.runner.DEFAULT_EXPECTED`` for the igus HOP). The same fit
+for any world, written into a world file, is ``mfgait sim fit-expected`` (``mfgait.sim.expected_fit``).
 
     python benchmarks/fit_expected.py [--seeds 5] [--world sim] [--robot igus_hop|kid_op|DIR]
 """
@@ -11,10 +12,7 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
-
-from mfgait.gait.feedback import ExpectedAngles
-from mfgait.sim.runner import SimRunner
+from mfgait.sim.expected_fit import fit_in_world
 
 
 def main() -> None:
@@ -23,19 +21,9 @@ def main() -> None:
     ap.add_argument("--world", default="sim")
     ap.add_argument("--robot", default=None, help="robot name or directory (default: igus_hop)")
     args = ap.parse_args()
-    runner = SimRunner(args.world, expected=ExpectedAngles(), robot=args.robot)
-    mu, p, r = [], [], []
-    for s in range(args.seeds):
-        log = runner.run({}, seed=1000 + s).log
-        keep = log.t >= 1.0
-        mu.append(log.phase[keep])
-        p.append(log.fused_pitch[keep])
-        r.append(log.fused_roll[keep])
-    ex = ExpectedAngles.fit(np.concatenate(mu), np.concatenate(p), np.concatenate(r))
-    res_p = np.concatenate(p) - ex.pitch(np.concatenate(mu))
-    res_r = np.concatenate(r) - ex.roll(np.concatenate(mu))
-    print({k: round(v, 4) for k, v in ex.to_dict().items()})
-    print(f"residual std: pitch {res_p.std():.4f} rad, roll {res_r.std():.4f} rad")
+    fit = fit_in_world(args.world, trials=args.seeds, seed=1000, robot=args.robot)
+    print({k: round(v, 4) for k, v in fit.expected.to_dict().items()})
+    print(f"residual std: pitch {fit.residual_pitch:.4f} rad, roll {fit.residual_roll:.4f} rad")
 
 
 if __name__ == "__main__":

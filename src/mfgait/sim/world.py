@@ -95,8 +95,9 @@ class WorldConfig:
     # --- sensing model (mfgait.sim.imu): "estimator" = gyro + accelerometer -> complementary filter (the
     # fused angles of its estimate); "true+noise" = true orientation + imu_noise/imu_bias_std (the old model).
     # Still "true+noise" by default: the robots' expected angles and the reference gains were fitted to the true
-    # orientation, and the estimator's mean pitch offset (~-0.017 rad while walking) counts as deviation until
-    # they are refitted to it (issue 12 item 5); until then every calibrated example would move with it.
+    # orientation, and the estimator's mean pitch offset (~-0.017 rad while walking) counts as deviation unless a
+    # world's expected angles are refitted to it (``mfgait sim fit-expected --imu estimator``; the shipped
+    # proxy_lab world is); changing the default would move every calibrated example and running study.
     imu: str = "true+noise"
     gyro_noise: float = 0.001  # rad/s white noise per 10 ms sample (MPU-6050 class: 0.05 deg/s rms at 100 Hz)
     gyro_bias_std: float = 0.005  # rad/s per-trial constant gyro bias per axis (residual after calibration)
