@@ -168,12 +168,14 @@ def test_fit_expected_cli_writes_a_world_and_updates_it_in_place(tmp_path, capsy
 
 
 def test_config_selects_a_shipped_world_or_a_world_file(tmp_path):
-    from mfgait.experiment.config import load_config
+    from mfgait.experiment.config import load_config, set_robot
     from mfgait.robot.mujoco_glue import make_trial_function
     from test_experiment_config import BASE, write
 
     cfg = load_config(write(tmp_path, BASE.replace('backend = "proxy"', 'backend = "proxy"\nworld = "proxy_lab"')))
     assert cfg.real.world == {"base": "proxy_lab"}
+    with pytest.raises(ConfigError, match=r"--robot kid_op: \[real\] world: .*fitted for robot 'igus_hop'"):
+        set_robot(cfg.sim, cfg.real, "kid_op", "--robot", force=True)  # learn/calibrate/evaluate --robot
     (tmp_path / "w.toml").write_text('base = "proxy_worn"\nfoot_friction = 0.6\n')
     cfg = load_config(write(tmp_path, BASE.replace('backend = "proxy"',
                                                    'backend = "proxy"\nworld = { base = "w.toml", world_seed = 7 }')))
@@ -186,6 +188,11 @@ def test_config_selects_a_shipped_world_or_a_world_file(tmp_path):
     bad = write(tmp_path, BASE.replace('backend = "proxy"', 'backend = "proxy"\nworld = "proxy_mars"'))
     with pytest.raises(ConfigError, match=r"exp\.toml: \[real\] world: unknown world 'proxy_mars'"):
         load_config(bad)
+    other = write(tmp_path, BASE.replace('backend = "proxy"', 'backend = "proxy"\nworld = "proxy_lab"').replace(
+        "workers = 1", 'workers = 1\nrobot = "kid_op"'))
+    with pytest.raises(ConfigError, match=r"\[real\] world: world 'proxy_lab': its expected angles were fitted for "
+                                          r"robot 'igus_hop', but the world runs robot 'kid_op'"):
+        load_config(other)
 
 
 def test_latency_ranges_are_drawn_per_trial_from_their_own_stream():

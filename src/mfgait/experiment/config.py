@@ -560,6 +560,7 @@ def parse_config(data: dict, path: str | Path = "<config>") -> ExperimentConfig:
     rt.finish()
     if robot is not None:
         set_robot(sim, real, robot, st.where("robot"), path.parent)
+    check_world_robots(sim, real, st.where("world"), rt.where("world"))
 
     so = _Table(path, "sources", data["sources"])
     costs = {}
@@ -741,6 +742,23 @@ def set_robot(sim: SimConfig, real: RealConfig, robot: str, where: str, base: Pa
             w["robot"] = robot
         else:
             w.setdefault("robot", robot)
+    if force:
+        check_world_robots(sim, real, f"{where} {robot}: [sim] world", f"{where} {robot}: [real] world")
+
+
+def check_world_robots(sim: SimConfig, real: RealConfig, where_sim: str, where_real: str) -> None:
+    """A world's own expected angles must be those of the robot it runs (ConfigError now, not at the first trial)."""
+    for where, w, default in ((where_sim, sim.world, "sim"), (where_real, real.world, "proxy")):
+        if "base" in w or "expected" in w:
+            from mfgait.sim.robot_description import load_robot
+            from mfgait.sim.world import get_world
+
+            world = get_world(default, w, source=where)
+            rd = load_robot(world.robot)
+            try:
+                world.expected_for(rd.name, rd.expected)
+            except ConfigError as exc:
+                raise ConfigError(f"{where}: {exc}") from None
 
 
 def _runner(t: _Table) -> str | None:
