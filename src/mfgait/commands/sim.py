@@ -143,7 +143,7 @@ def _parse_push(spec: str | None) -> dict | None:
 def _world(name: str, args: argparse.Namespace):
     from mfgait.sim.world import get_world, load_world_toml
 
-    w = get_world(name)
+    w = get_world(name, source="--world")
     if args.world_config is not None:
         w = load_world_toml(args.world_config, base=name)
     if args.robot is not None:
@@ -311,7 +311,7 @@ def run_scan_cmd(args: argparse.Namespace) -> int:
     from mfgait.sim.world import get_world
 
     for w in worlds:
-        get_world(w)
+        get_world(w, source="--world")
     trial = _trial(args)
     push = _parse_push(args.push)
     overrides = {"push": push} if push else {}
