@@ -165,6 +165,11 @@ def test_fit_expected_cli_writes_a_world_and_updates_it_in_place(tmp_path, capsy
     assert main(["sim", "fit-expected", "--log", str(tmp_path / "walk.csv"), "--json"]) == 0
     got = json.loads(capsys.readouterr().out)
     assert got["expected"] == pytest.approx(fit_from_logs([log]).expected.to_dict(), abs=1e-9)
+    assert got["robot"] is None
+    assert main(["sim", "fit-expected", "--log", str(tmp_path / "walk.csv"), "--robot", "igus_hop", "--out",
+                 str(tmp_path / "fromlog.toml")]) == 0
+    w3 = load_world_toml(tmp_path / "fromlog.toml")
+    assert w3.name == "sim" and w3.expected_robot == "igus_hop"  # a new file extends --world (default sim)
 
 
 def test_config_selects_a_shipped_world_or_a_world_file(tmp_path):

@@ -260,6 +260,12 @@ def run_fit_expected_cmd(args: argparse.Namespace) -> int:
         from mfgait.cost.logfile import read_log
 
         fit = fit_from_logs([read_log(p) for p in args.log], source=", ".join(map(str, args.log)))
+        if args.robot is not None:  # the robot the logs are of: the written table is tagged with it
+            from dataclasses import replace
+
+            from mfgait.sim.robot_description import load_robot
+
+            fit = replace(fit, robot=load_robot(args.robot).name)
         base = str(args.world_config) if args.world_config is not None else args.world
         where = f"{len(args.log)} log file(s)"
     else:
