@@ -15,8 +15,12 @@ expected angles (the operator's refit, ``[expected]``) is also measured with the
 offsets): for world seeds 1 .. 5 and the shipped 12345, the mean cost of ``--seed-trials`` trials with the
 robot's expected angles and after a per-seed refit (``mfgait.sim.expected_fit.fit_in_world``, 3 trials).
 
+``--ablate WORLD`` adds where that world's pushed gap comes from: the world with one group of fields
+(sensing, latency, servos, payload, floor) put back to the proxy's, its expected angles refitted
+(3 trials), ``--seed-trials`` pushed trials each.
+
     nice -n 10 python benchmarks/reality_gallery.py [--trials 20] [--worlds proxy proxy_lab ...] [--seed-table]
-        [--json benchmarks/out/reality_gallery.json]
+        [--ablate proxy_lab] [--json benchmarks/out/reality_gallery.json]
 
 Prints markdown tables (the ones in docs/SIM.md "Reality gallery").
 """
@@ -42,6 +46,14 @@ from mfgait.sim.world import get_world, latency_range, shipped_worlds
 PUSH = {"force": 10.0, "time": 6.0, "duration": 0.15, "direction_deg": 0.0}
 PUSHES = PROTOCOLS["robustness"]["pushes"]  # 3 random pushes per trial (6-12 N, 0.1-0.2 s, any direction)
 SEED_WORLD_SEEDS = (12345, 1, 2, 3, 4, 5)
+GROUPS = {
+    "sensing": ("imu", "imu_noise", "imu_bias_std", "imu_mount_pitch", "imu_mount_roll", "gyro_noise", "gyro_bias_std",
+                "acc_noise", "acc_bias_std"),
+    "latency": ("sensor_latency", "actuation_latency"),
+    "servos": ("servo_kp_scale", "servo_damping_scale", "servo_torque_scale", "servo_backlash"),
+    "payload": ("trunk_mass_offset", "trunk_com_offset"),
+    "floor": ("foot_friction", "friction_jitter", "contact_timeconst", "contact_dampratio"),
+}
 
 
 def costs(world, trials: int, seed0: int = 0, expected: ExpectedAngles | None = None,
@@ -78,13 +90,15 @@ def describe(w) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=20)
-    ap.add_argument("--worlds", nargs="*", default=None, help="world names or TOML paths (default: all shipped)")
+    ap.add_argument("--worlds", nargs="*", default=None,
+                    help="world names or TOML paths (default: all shipped; none after --worlds)")
     ap.add_argument("--seed-table", action="store_true")
     ap.add_argument("--seed-worlds", nargs="*", default=["proxy", "proxy_lab"])
     ap.add_argument("--seed-trials", type=int, default=10)
+    ap.add_argument("--ablate", nargs="*", default=[])
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args()
-    worlds = args.worlds or shipped_worlds()
+    worlds = shipped_worlds() if args.worlds is None else args.worlds  # --worlds alone: none (other tables only)
     t0 = time.process_time()
     rows = []
     for name in worlds:
@@ -114,17 +128,27 @@ def main() -> None:
                 seed_rows.append(row)
                 print(f"{name} world_seed {ws}: robot's {cell(row['robot'])}, refit {cell(row['refit'])}",
                       file=sys.stderr, flush=True)
+    ablate_rows = []
+    proxy = get_world("proxy").to_dict()
+    for name in args.ablate:
+        for group, keys in {"none": (), **GROUPS}.items():
+            w = get_world(name, {"expected": {}, **{k: proxy[k] for k in keys}})
+            fit = fit_in_world(w, trials=3)
+            row = {"world": name, "as_proxy": group,
+                   "push": costs(get_world(w, {"push": PUSH}), args.seed_trials, expected=fit.expected)}
+            ablate_rows.append(row)
+            print(f"{name} with the proxy's {group}: pushed {cell(row['push'])}", file=sys.stderr, flush=True)
     cpu = time.process_time() - t0
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
     print(f"\n{args.trials} trials per cell, reference gains, sagittal integral of |e_P| (rad s), mean +- std of the "
           f"trials that did not fall; push {PUSH['force']:g} N for {PUSH['duration']:g} s at t = {PUSH['time']:g} s "
           f"from behind. Commit {commit}, {cpu:.0f} CPU s.\n")
-    print("| world | expected angles | no push | pushed | pushed, feedback off | 3 random pushes |")
-    print("|---|---|---|---|---|---|")
+    print("| world | expected angles | no push | pushed | pushed, feedback off | 3 random pushes |" if rows else "")
+    print("|---|---|---|---|---|---|" if rows else "")
     for r in rows:
         print(f"| {r['world']} | {r['expected']} | {cell(r['no_push'])} | {cell(r['push'])} | {cell(r['push_off'])} | "
               f"{cell(r['pushes'])} |")
-    print("\n| world | what differs from sim |\n|---|---|")
+    print("\n| world | what differs from sim |\n|---|---|" if rows else "")
     for r in rows:
         if r["expected"] != "robot's" or r["world"] in ("sim", "proxy"):
             print(f"| {r['world']} | {r['describe']} |")
@@ -136,10 +160,17 @@ def main() -> None:
         for r in seed_rows:
             print(f"| {r['world']} | {r['world_seed']} | {cell(r['robot'])} | {cell(r['refit'])} | "
                   f"{cell(r['robot_push'])} | {cell(r['refit_push'])} |")
+    if ablate_rows:
+        print(f"\nAblation ({args.seed_trials} pushed trials per cell, expected angles refitted per row, 3 trials):\n")
+        print("| world | fields put back to the proxy's | pushed |")
+        print("|---|---|---|")
+        for r in ablate_rows:
+            print(f"| {r['world']} | {r['as_proxy']} | {cell(r['push'])} |")
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"commit": commit, "trials": args.trials, "push": PUSH, "rows": rows,
-                                         "seed_rows": seed_rows, "cpu_s": cpu}, indent=2) + "\n")
+        out = {"commit": commit, "trials": args.trials, "push": PUSH, "rows": rows, "seed_rows": seed_rows,
+               "ablate_rows": ablate_rows, "cpu_s": cpu}
+        args.json.write_text(json.dumps(out, indent=2) + "\n")
 
 
 if __name__ == "__main__":
