@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from mfgait.cost import log_integral
+from mfgait.errors import ConfigError
 from mfgait.gait.feedback import ExpectedAngles
 from mfgait.sim import DEFAULT_GAINS, SimRunner
 from mfgait.sim.disturbances import PROTOCOLS
@@ -72,6 +73,8 @@ def costs(world, trials: int, seed0: int = 0, expected: ExpectedAngles | None = 
 
 
 def cell(d: dict) -> str:
+    if d["falls"] is None:
+        return "no refit: feedback-free walking falls"
     if d["mean"] is None:
         return f"- ({d['falls']}/{d['n']} fell)"
     std = f" +- {d['std']:.3f}" if d["std"] is not None else ""
@@ -120,11 +123,16 @@ def main() -> None:
         for name in args.seed_worlds:
             for ws in SEED_WORLD_SEEDS:
                 w = get_world(name, {"world_seed": ws, "expected": {}})
-                fit = fit_in_world(w, trials=3)
+                try:
+                    ex = fit_in_world(w, trials=3).expected
+                except ConfigError:  # feedback-free walking falls at every seed: this robot cannot be refitted
+                    ex = None
+                none = {"mean": None, "std": None, "falls": None, "n": args.seed_trials}
                 row = {"world": name, "world_seed": ws,
-                       "robot": costs(w, args.seed_trials), "refit": costs(w, args.seed_trials, expected=fit.expected),
+                       "robot": costs(w, args.seed_trials),
+                       "refit": costs(w, args.seed_trials, expected=ex) if ex else none,
                        "robot_push": costs(get_world(w, {"push": PUSH}), args.seed_trials),
-                       "refit_push": costs(get_world(w, {"push": PUSH}), args.seed_trials, expected=fit.expected)}
+                       "refit_push": costs(get_world(w, {"push": PUSH}), args.seed_trials, expected=ex) if ex else none}
                 seed_rows.append(row)
                 print(f"{name} world_seed {ws}: robot's {cell(row['robot'])}, refit {cell(row['refit'])}",
                       file=sys.stderr, flush=True)
