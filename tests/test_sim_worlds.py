@@ -70,6 +70,9 @@ def test_world_expected_angles_reach_the_gait_and_the_robot_check():
     log = r.run({}, seed=0, trial=SHORT, log_joints=False).log
     assert np.allclose(log.exp_pitch - robot.pitch(log.phase), 0.1 - robot.pitch_offset)
     assert get_world(w, {"expected": {}}).expected is None  # {} = the robot's again
+    lab = get_world("proxy_lab")
+    child = get_world("proxy_lab", {"expected": {"pitch_offset": 0.2}})  # layered over the world's own
+    assert child.expected == {**lab.expected, "pitch_offset": 0.2} and child.expected_robot == "igus_hop"
     with pytest.raises(ConfigError, match="fitted for robot 'igus_hop'.*runs robot 'kid_op'"):
         SimRunner(get_world("proxy_lab"), robot="kid_op")
 

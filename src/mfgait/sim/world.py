@@ -78,7 +78,8 @@ class WorldConfig:
     init_tilt_noise: float = 0.005  # std of the initial trunk pitch/roll perturbation (rad)
     world_seed: int = 12345  # seed of the fixed (systematic) draws such as the joint offsets
     # --- the gait's calibration on this robot: expected fused angles (keys of mfgait.gait.feedback.ExpectedAngles,
-    # rad) replacing the robot's [expected] ones key by key; None = the robot's. ``expected_robot``: the robot
+    # rad) replacing the robot's [expected] ones key by key; None = the robot's. An override's keys layer over
+    # the world's own; an empty table clears them. ``expected_robot``: the robot
     # they were fitted for (the table's ``robot`` key); another robot in this world is a ConfigError. Refit with
     # ``mfgait sim fit-expected`` (mfgait.sim.expected_fit), as an operator refits them on a real robot.
     expected: dict[str, float] | None = None
@@ -185,8 +186,13 @@ class WorldConfig:
             elif k in ("sensor_latency", "actuation_latency"):
                 lo, hi = latency_range(v, f"{source}: world.{k}")
                 out[k] = lo if lo == hi and not isinstance(v, list | tuple) else (lo, hi)
-            elif k == "expected":
-                out["expected"], out["expected_robot"] = parse_expected(v, source)
+            elif k == "expected":  # layered over this world's own (a child world file refines its base's)
+                exp, exp_robot = parse_expected(v, source)
+                if exp is None:
+                    out["expected"], out["expected_robot"] = None, None
+                else:
+                    out["expected"] = {**(self.expected or {}), **exp}
+                    out["expected_robot"] = exp_robot or self.expected_robot
             elif k == "expected_robot":
                 if v is not None and not isinstance(v, str):
                     raise ConfigError(f"{source}: world.expected_robot must be a robot name, got {v!r}")
