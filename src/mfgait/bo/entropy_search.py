@@ -50,12 +50,20 @@ def log_probability_of_improvement(mean: np.ndarray, var: np.ndarray, eta: float
 
 
 def incumbent_value(gp: MultiFidelityGP) -> float:
-    """eta for EI/PI: the lowest real posterior mean at the observed inputs (real ones if any)."""
+    """eta for EI/PI: the lowest real posterior mean at the observed inputs (real ones if any).
+
+    Computed once per fitted GP (the mean only: :meth:`MultiFidelityGP.predict_mean` gives the same values
+    as :meth:`MultiFidelityGP.predict`'s mean) and kept on it, since every representer draw asks for it."""
+    cached = gp.cache.get("incumbent")
+    if cached is not None:
+        return cached
     if gp.n == 0:
-        return float(gp.mean_sim + gp.mean_err)
-    Xo = gp.X[gp.delta == 1] if np.any(gp.delta == 1) else gp.X
-    m, _ = gp.predict(Xo, np.ones(Xo.shape[0]))
-    return float(np.min(m))
+        eta = float(gp.mean_sim + gp.mean_err)
+    else:
+        Xo = gp.X[gp.delta == 1] if np.any(gp.delta == 1) else gp.X
+        eta = float(np.min(gp.predict_mean(Xo, np.ones(Xo.shape[0]))))
+    gp.cache["incumbent"] = eta
+    return eta
 
 
 def log_measure(gp: MultiFidelityGP, Z: np.ndarray, measure: str, eta: float) -> np.ndarray:

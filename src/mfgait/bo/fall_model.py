@@ -116,6 +116,15 @@ def _log_ratio(z: np.ndarray) -> np.ndarray:
     return np.exp(-0.5 * z * z - _LOG_SQRT_2PI - log_ndtr(z))
 
 
+def _b_matrix(K: np.ndarray, sW: np.ndarray) -> np.ndarray:
+    """``B = I + W^1/2 K W^1/2`` (R&W Alg. 3.1), built in place: the same values as the expression, without
+    its three temporaries."""
+    B = sW[:, None] * K
+    B *= sW[None, :]
+    B[np.diag_indices_from(B)] += 1.0
+    return B
+
+
 class FallGP:
     """Laplace-approximate GP classifier of falls over (theta, delta) with binomial counts.
 
@@ -187,8 +196,7 @@ class FallGP:
         for it in range(self.max_iter):
             self.iterations = it + 1
             sW = np.sqrt(W)
-            B = np.eye(m) + sW[:, None] * K * sW[None, :]
-            L = np.linalg.cholesky(B)
+            L = np.linalg.cholesky(_b_matrix(K, sW))
             b = W * (f - mu) + grad
             a_new = b - sW * cho_solve((L, True), sW * (K @ b))
             da = a_new - a
@@ -207,7 +215,7 @@ class FallGP:
                 self.converged = True
                 break
         sW = np.sqrt(W)
-        self.L = np.linalg.cholesky(np.eye(m) + sW[:, None] * K * sW[None, :])
+        self.L = np.linalg.cholesky(_b_matrix(K, sW))
         self.f, self.grad, self.sW = f, grad, sW
         # Laplace log marginal likelihood (R&W 3.32), binomial coefficients omitted
         self.log_marginal = float(psi - np.log(np.diag(self.L)).sum())

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from mfgait.bo.gp import MultiFidelityGP
 from mfgait.bo.spec import ModelSpec
 
 
@@ -29,10 +30,12 @@ def kriging_believer(
     z: np.ndarray,
     X_pending: np.ndarray,
     delta_pending: np.ndarray,
+    gp: MultiFidelityGP | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The history (X, delta, z) in GP units extended by the pending points at their believed values.
 
-    ``gp_spec`` is used as it is (no fit). Returns ``(X', delta', z', believed)`` with ``believed[k]`` the
+    ``gp_spec`` is used as it is (no fit). ``gp`` (optional): the GP of ``gp_spec`` already conditioned on
+    (X, delta, z), used for the first pending point instead of conditioning it again. Returns ``(X', delta', z', believed)`` with ``believed[k]`` the
     posterior mean (GP units) of source ``delta_pending[k]`` at ``X_pending[k]`` given the data and the
     earlier fantasies.
     """
@@ -49,7 +52,8 @@ def kriging_believer(
         raise ValueError(f"pending source indicators must be 0 (sim) or 1 (real), got {dp.tolist()}")
     believed = np.zeros(Xp.shape[0])
     for k in range(Xp.shape[0]):
-        gp = gp_spec.build_gp(bounds).fit(X, delta, z)
+        if k or gp is None:
+            gp = gp_spec.build_gp(bounds).fit(X, delta, z)
         m, _ = gp.predict(Xp[k:k + 1], dp[k:k + 1])
         believed[k] = float(m[0])
         X = np.vstack([X, Xp[k:k + 1]])

@@ -111,6 +111,7 @@ class MultiFidelityGP:
         if not (np.all(np.isfinite(X)) and np.all(np.isfinite(y))):
             raise ValueError("X and y must be finite")
         self.X, self.delta, self.y = X, delta, y
+        self.cache: dict = {}  # values derived from this fit only (e.g. the EI incumbent), dropped by a refit
         K = self.kernel(X, delta, X, delta)
         floor = self.noise_floor_rel * (float(np.mean(np.diag(K))) if X.shape[0] else 0.0)
         K[np.diag_indices_from(K)] += np.maximum(self.noise_var(delta), floor)

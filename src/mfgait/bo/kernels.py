@@ -48,11 +48,20 @@ class StationaryKernel:
         if (same and A.shape[0] ** 2 * A.shape[1] <= 8_000_000) or A.shape[0] * B.shape[0] <= 2_000:
             diff = A[:, None, :] - B[None, :, :]
             return np.einsum("ijk,ijk->ij", diff, diff)
-        r2 = (A * A).sum(1)[:, None] + (B * B).sum(1)[None, :] - 2.0 * A @ B.T
-        return np.maximum(r2, 0.0)
+        # (a + b) - 2 A B^T in place: (2 A) @ B^T is exactly 2 (A @ B^T), so the values are those of the
+        # expression without its temporaries
+        r2 = (A * A).sum(1)[:, None] + (B * B).sum(1)[None, :]
+        G = A @ B.T
+        G *= 2.0
+        r2 -= G
+        return np.maximum(r2, 0.0, out=r2)
 
     def profile(self, r2: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
+
+    def same_profile(self, other: StationaryKernel) -> bool:
+        """Whether ``other.profile`` is this kernel's (same class and shape parameters; std may differ)."""
+        return type(other) is type(self)
 
     def __call__(self, A: np.ndarray, B: np.ndarray | None = None) -> np.ndarray:
         """Covariance matrix k(A, B) of shape (n_a, n_b)."""
@@ -87,6 +96,9 @@ class RQ(StationaryKernel):
     def profile(self, r2: np.ndarray) -> np.ndarray:
         return np.power(1.0 + r2 / (2.0 * self.alpha), -self.alpha)
 
+    def same_profile(self, other: StationaryKernel) -> bool:
+        return type(other) is type(self) and other.alpha == self.alpha
+
 
 def make_kernel(name: str, lengthscales: np.ndarray, std: float, alpha: float = 0.25) -> StationaryKernel:
     """Kernel by name (``"se"`` or ``"rq"``)."""
@@ -112,7 +124,17 @@ class MultiFidelityKernel:
         both = bool(np.any(da) and np.any(db))
         if both and np.array_equal(ks.lengthscales, ke.lengthscales):  # one distance matrix for both parts
             r2 = ks.sqdist(A, A if B is A else B)
-            return ks.variance * ks.profile(r2) + np.outer(da, db) * (ke.variance * ke.profile(r2))
+            P = ks.profile(r2)
+            # the same profile for both parts when they differ only in their std (one pass over r2)
+            Pe = P if ks.same_profile(ke) else ke.profile(r2)
+            # s_sim^2 P + (da db^T) o (s_eps^2 Pe), in place; da, db are 0/1, so scaling the rows by da and
+            # the columns by db is exactly the product with the outer product
+            E = ke.variance * Pe
+            E *= da[:, None]
+            E *= db[None, :]
+            K = np.multiply(ks.variance, P, out=P)  # P is this call's own array, E no longer needs it
+            K += E
+            return K
         K = ks(A, B)
         if both:
             K = K + np.outer(da, db) * ke(A, B)

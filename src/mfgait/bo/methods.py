@@ -16,6 +16,7 @@ representers, ``real_allowed``, ``describe``).
 
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -38,9 +39,13 @@ SOURCES = ("sim", "real")
 
 @dataclass
 class Proposal:
+    """A method's next query. ``models``: the fitted :class:`Models` the proposal was made with (None for
+    Random Search), not part of ``info``; :func:`mfgait.bo.recommend` reuses them instead of refitting."""
+
     x: np.ndarray
     source: str
     info: dict = field(default_factory=dict)
+    models: Models | None = field(default=None, repr=False, compare=False)
 
 
 @dataclass
@@ -78,7 +83,11 @@ def _prob(options: dict, key: str, default: float) -> float:
 
 
 class Models:
-    """The fitted models of one proposal: cost GP (GP units) and the fall constraint."""
+    """The fitted models of one proposal: cost GP (GP units) and the fall constraint.
+
+    ``gp`` is the cost GP the proposal uses (with pending points at their believed values, if any);
+    ``gp_complete`` the cost GP of the complete data alone (``gp`` itself without pending points), what
+    the recommendation uses (:meth:`complete`)."""
 
     def __init__(self, pb: Problem) -> None:
         opts = pb.options
@@ -90,16 +99,17 @@ class Models:
             gp_units = cost_transform.spec_in_gp_units(self.transform, pb.spec, pb.delta, pb.y)
             self.spec = fitted_spec(gp_units, pb.bounds, pb.X, pb.delta, self.z)
         self.fantasized: list[dict[str, Any]] = []
+        self.gp_complete: MultiFidelityGP = self.spec.build_gp(pb.bounds).fit(pb.X, pb.delta, self.z)
+        self.gp: MultiFidelityGP = self.gp_complete
         if pb.pending is not None and len(pb.pending[1]):
             # the pending points at their believed values (GP units), with the hyperparameters fitted on the
             # complete data above; the fall data stays as it is (bo.fantasy)
-            Xf, df, zf, believed = kriging_believer(self.spec, pb.bounds, pb.X, pb.delta, self.z, *pb.pending)
+            Xf, df, zf, believed = kriging_believer(self.spec, pb.bounds, pb.X, pb.delta, self.z, *pb.pending,
+                                                    gp=self.gp_complete)
             cost = cost_transform.to_cost(self.transform, believed, np.zeros_like(believed))
             self.fantasized = [{"source": "real" if int(dp) == 1 else "sim", "value": float(c), "value_gp": float(b)}
                                for dp, c, b in zip(pb.pending[1], cost["median"], believed, strict=True)]
-            self.gp: MultiFidelityGP = self.spec.build_gp(pb.bounds).fit(Xf, df, zf)
-        else:
-            self.gp = self.spec.build_gp(pb.bounds).fit(pb.X, pb.delta, self.z)
+            self.gp = self.spec.build_gp(pb.bounds).fit(Xf, df, zf)
         self.safety: NoSafety = NoSafety()
         self.fall_info: dict[str, Any] = {}
         if pb.falls is not None:
@@ -111,6 +121,16 @@ class Models:
             self.fall_info = {"n": len(pb.falls), "falls": float(pb.falls.k.sum()), "trials": float(pb.falls.n.sum()),
                               "newton_iterations": fgp.iterations, "converged": fgp.converged,
                               "p_fall_real": self.safety.p_fall_real, "p_safe": self.safety.p_safe}
+
+    def complete(self) -> Models:
+        """These models without the pending points: the cost GP ``gp_complete`` (the same object when
+        nothing was pending) and the same fall constraint."""
+        if self.gp is self.gp_complete:
+            return self
+        out = copy.copy(self)
+        out.gp = self.gp_complete
+        out.fantasized = []
+        return out
 
     def cost(self, P: np.ndarray, delta: float) -> dict[str, np.ndarray]:
         """Predicted cost (cost units: mean, std, median) of a source at the rows of P."""
@@ -266,7 +286,7 @@ class ExpectedImprovement(ModelMethod):
             info.update(acq={"sim": None, "real": None}, dH={"sim": None, "real": None}, dH_selected=None)
             info.update(note="no data: uniform random first point", seconds=time.perf_counter() - self._t0,
                         **self._safety_info(models, x, "real", "no fall model"))
-            return Proposal(x=x, source="real", info=info)
+            return Proposal(x=x, source="real", info=info, models=models)
         es, cand = self._entropy_search(pb, models, info)
         gp = models.gp
         eta = incumbent_value(gp)
@@ -285,7 +305,7 @@ class ExpectedImprovement(ModelMethod):
         info.update(acq={"sim": None, "real": float(np.exp(lv))}, dH={"sim": None, "real": dh}, dH_selected=dh)
         info.update(opt=opt, seconds=time.perf_counter() - self._t0, predicted=models.predicted(x, ("real",)),
                     **self._safety_info(models, x, "real", reason))
-        return Proposal(x=x, source="real", info=info)
+        return Proposal(x=x, source="real", info=info, models=models)
 
 
 class EntropySearchReal(ModelMethod):
@@ -342,7 +362,7 @@ class EntropySearchReal(ModelMethod):
         )
         info.update(predicted=models.predicted(x, tuple(s for s in SOURCES if s in sources)),
                     **self._safety_info(models, x, chosen, reason))
-        return Proposal(x=x, source=chosen, info=info)
+        return Proposal(x=x, source=chosen, info=info, models=models)
 
     def _apply_source_rule(self, pb: Problem, models: Models, u: dict[str, float], best: dict, x: np.ndarray,
                            chosen: str, reason: str, info: dict) -> tuple[np.ndarray, str, str]:

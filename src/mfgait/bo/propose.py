@@ -35,7 +35,8 @@ import numpy as np
 from mfgait.bo.acq_opt import distinct_top, refine, sobol_points
 from mfgait.bo.fall_model import FallData
 from mfgait.bo.gp import MultiFidelityGP
-from mfgait.bo.methods import METHOD_CLASSES, SOURCES, Models, Problem, Proposal, fitted_spec
+from mfgait.bo import cost_transform
+from mfgait.bo.methods import METHOD_CLASSES, SOURCES, Models, Problem, Proposal, _prob, fitted_spec
 from mfgait.bo.spec import ModelSpec
 from mfgait.errors import ConfigError
 
@@ -149,6 +150,25 @@ def propose(
         return METHOD_CLASSES[method]().propose(pb)
 
 
+def _check_models(models: Models, X: np.ndarray, delta: np.ndarray, y: np.ndarray, falls: FallData | None,
+                  options: dict) -> None:
+    """``models`` must be those of this history (cost data, fall data) and these options' thresholds."""
+    gp = models.gp
+    same = (models.transform == str(options.get("transform", "identity"))
+            and np.array_equal(gp.X, X) and np.array_equal(gp.delta, delta)
+            and np.array_equal(models.z, cost_transform.forward(models.transform, y)))
+    safety = models.safety
+    if falls is None:
+        same = same and not safety.active
+    else:
+        fgp = getattr(safety, "fall_gp", None)
+        same = same and fgp is not None and all(np.array_equal(a, b) for a, b in (
+            (fgp.X, falls.X), (fgp.delta, falls.delta), (fgp.k, falls.k), (fgp.n, falls.n)))
+        same = same and safety.p_fall_recommend == _prob(options, "p_fall_recommend", 0.05)
+    if not same:
+        raise ValueError("recommend(models=...): the models were built from another history or other options")
+
+
 def recommend(
     bounds: np.ndarray,
     spec: ModelSpec,
@@ -161,6 +181,7 @@ def recommend(
     falls: FallData | None = None,
     options: dict | None = None,
     gp_spec: ModelSpec | None = None,
+    models: Models | None = None,
 ) -> dict:
     """Minimizer of the real-source posterior mean with its mean and std; best observed real value.
 
@@ -170,12 +191,15 @@ def recommend(
     over ``P_real(fall) <= options["p_fall_recommend"]`` (0.05); if no candidate is that safe there is no
     recommendation yet (``x`` None, ``safe: False``, the least risky candidate in ``least_risky``).
     ``gp_spec``: the cost GP's hyperparameters already in its units (a proposal's ``fitted_spec``), used
-    as they are.
+    as they are. ``models``: the :class:`mfgait.bo.methods.Models` a proposal built from this same history
+    and options (``Proposal.models``), used instead of building them again (cost GP of the complete data,
+    fall classifier); the result is the same as without it. Models of another history are refused
+    (ValueError).
     Returns a JSON-able dict ``{"x", "mean", "std", "median", "p_fall", "best_observed_x",
     "best_observed_y"}`` (cost units; ``p_fall`` None without fall data; the last two None without real data).
     """
     with _blas_limit(1):
-        return _recommend(bounds, spec, X, delta, y, rng, n_starts, falls, dict(options or {}), gp_spec)
+        return _recommend(bounds, spec, X, delta, y, rng, n_starts, falls, dict(options or {}), gp_spec, models)
 
 
 def _recommend(
@@ -189,10 +213,15 @@ def _recommend(
     falls: FallData | None,
     options: dict,
     gp_spec: ModelSpec | None,
+    given: Models | None = None,
 ) -> dict:
     bounds, X, delta, y = _check_inputs(bounds, X, delta, y)
     falls = _check_falls(falls, bounds.shape[0])
-    models = Models(Problem(bounds, {}, spec, X, delta, y, rng, options, falls, gp_spec))
+    if given is not None:
+        models = given.complete()
+        _check_models(models, X, delta, y, falls, options)
+    else:
+        models = Models(Problem(bounds, {}, spec, X, delta, y, rng, options, falls, gp_spec))
     gp, safety = models.gp, models.safety
     lo, hi = bounds[:, 0], bounds[:, 1]
     width = hi - lo

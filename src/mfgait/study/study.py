@@ -563,8 +563,11 @@ class Study:
             raise RuntimeError(f"method {self.method!r} proposed source {prop.source!r}, not one of {self.sources}")
         t0 = time.perf_counter()
         fitted = prop.info.get("fitted_spec")  # with a MAP fit: the proposal's hyperparameters, not a second fit
+        # the proposal's own models (cost GP of the complete data, fall classifier) when they were built as
+        # recommend builds them (one BLAS thread), so the record is the same as from a rebuild
+        reuse = prop.models if int(opts.get("blas_threads", 1)) == 1 else None
         rec, rec_err = self._recommendation(X, delta, y, number,
-                                            ModelSpec.from_dict(dict(fitted)) if fitted else None, falls)
+                                            ModelSpec.from_dict(dict(fitted)) if fitted else None, falls, reuse)
         t_rec = time.perf_counter() - t0
         raw = prop.info.get("dH_selected")
         prev = None
@@ -599,12 +602,13 @@ class Study:
         return self.trial(number)
 
     def _recommendation(self, X: np.ndarray, delta: np.ndarray, y: np.ndarray, number: int,
-                        gp_spec: ModelSpec | None = None, falls: FallData | None = None
-                        ) -> tuple[dict | None, str | None]:
+                        gp_spec: ModelSpec | None = None, falls: FallData | None = None,
+                        models: Any = None) -> tuple[dict | None, str | None]:
         """The recommendation from this history: Random Search's is its best observed real point
         (theta_best of Algorithm 1); the GP methods' is :func:`mfgait.bo.recommend` with the study's model
         (``gp_spec``: a proposal's fitted hyperparameters, used as they are) and, in ``constraint`` mode,
-        the fall constraint ``p_fall_recommend``."""
+        the fall constraint ``p_fall_recommend``; ``models``: the proposal's fitted models of this history
+        (``Proposal.models``), reused instead of built again."""
         real = delta == 1
         if self.method == "random":
             if not np.any(real):
@@ -613,7 +617,7 @@ class Study:
             return {"x": X[i].tolist(), "mean": None, "std": None,
                     "best_observed_x": X[i].tolist(), "best_observed_y": float(y[i])}, None
         rec = recommend(self.bounds, self.model, X, delta, y, np.random.default_rng([self.seed, number, 1]),
-                        falls=falls, options=dict(self.options), gp_spec=gp_spec)
+                        falls=falls, options=dict(self.options), gp_spec=gp_spec, models=models)
         return dict(rec), None
 
     def model_for_fit(self) -> ModelSpec:
