@@ -50,19 +50,19 @@ def refine(
     d = bounds.shape[0]
     h = rel_step * width
     calls = 0
+    idx = np.arange(d)
+    plus, minus = 1 + 2 * idx, 2 + 2 * idx
 
     def fun(u: np.ndarray) -> tuple[float, np.ndarray]:
         nonlocal calls
         x = lo + u * width
         pts = np.repeat(x[None, :], 2 * d + 1, axis=0)
-        for i in range(d):
-            pts[1 + 2 * i, i] += h[i]
-            pts[2 + 2 * i, i] -= h[i]
+        pts[plus, idx] += h  # row 1 + 2i: x + h_i e_i, row 2 + 2i: x - h_i e_i
+        pts[minus, idx] -= h
         pts = np.clip(pts, lo, hi)
         v = f(pts)
         calls += 1
-        idx = np.arange(d)
-        steps = pts[1 + 2 * idx, idx] - pts[2 + 2 * idx, idx]
+        steps = pts[plus, idx] - pts[minus, idx]
         grad = (v[1::2] - v[2::2]) / np.where(steps > 0, steps, 1.0) * width
         if not np.isfinite(v[0]):
             return 1e300, np.zeros(d)

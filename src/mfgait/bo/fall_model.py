@@ -231,7 +231,8 @@ class FallGP:
         if self.X.shape[0]:
             Ks = self.kernel(self.X, self.delta, Xs, ds)
             mean = mean + Ks.T @ self.grad
-            v = solve_triangular(self.L, self.sW[:, None] * Ks, lower=True, check_finite=False)
+            Ks *= self.sW[:, None]  # W^1/2 k*, in place (Ks is this call's own array)
+            v = solve_triangular(self.L, Ks, lower=True, check_finite=False)
             var = var - np.einsum("ij,ij->j", v, v)
         return mean, np.maximum(var, 0.0)
 

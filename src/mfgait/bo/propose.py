@@ -248,13 +248,14 @@ def _recommend(
         else:
             # outside the allowed set the objective is raised by a margin above the whole range of m
             margin = float(np.ptp(m) + 1.0)
-            score = np.where(ok, m, np.max(m) + margin)
+            high = np.max(m) + margin
+            score = np.where(ok, m, high)
             starts = distinct_top(cand / width, -score, n_starts, 0.02)
             x, fbest = cand[int(np.argmin(score))], float(np.min(score))
 
             def neg_mean(P: np.ndarray) -> np.ndarray:
                 mp = gp.predict_mean(P, np.ones(P.shape[0]))
-                return -np.where(safety.recommend_allowed(P), mp, np.max(m) + margin)
+                return -np.where(safety.recommend_allowed(P), mp, high)
 
             for i in starts:
                 xr, v, _ = refine(neg_mean, cand[i], bounds, maxiter=60, tight=True)
