@@ -35,9 +35,9 @@ def kriging_believer(
     """The history (X, delta, z) in GP units extended by the pending points at their believed values.
 
     ``gp_spec`` is used as it is (no fit). ``gp`` (optional): the GP of ``gp_spec`` already conditioned on
-    (X, delta, z), used for the first pending point instead of conditioning it again. Returns ``(X', delta', z', believed)`` with ``believed[k]`` the
-    posterior mean (GP units) of source ``delta_pending[k]`` at ``X_pending[k]`` given the data and the
-    earlier fantasies.
+    (X, delta, z), used for the first pending point instead of conditioning it again. Returns
+    ``(X', delta', z', believed)`` with ``believed[k]`` the posterior mean (GP units) of source
+    ``delta_pending[k]`` at ``X_pending[k]`` given the data and the earlier fantasies.
     """
     bounds = np.asarray(bounds, dtype=float)
     d = bounds.shape[0]

@@ -32,10 +32,10 @@ from typing import Any
 
 import numpy as np
 
+from mfgait.bo import cost_transform
 from mfgait.bo.acq_opt import distinct_top, refine, sobol_points
 from mfgait.bo.fall_model import FallData
 from mfgait.bo.gp import MultiFidelityGP
-from mfgait.bo import cost_transform
 from mfgait.bo.methods import METHOD_CLASSES, SOURCES, Models, Problem, Proposal, _prob, fitted_spec
 from mfgait.bo.spec import ModelSpec
 from mfgait.errors import ConfigError
