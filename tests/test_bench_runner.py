@@ -148,3 +148,17 @@ def test_speed_timer_with_falls_times_the_fall_model_too():
     row = time_ask_fit(2, 20, repeats=1, falls=True)
     assert row["falls"] is True and row["median_ask_seconds"] > 0
     assert "  2    20     yes" in format_speed_fit([row])
+
+
+def test_speed_bench_sizes_restrict_every_row(tmp_path):
+    out = tmp_path / "speed.json"
+    r = subprocess.run([sys.executable, "-m", "mfgait.cli", "bench", "--speed", "--sizes", "2:12", "--repeats", "1",
+                        "--option", "n_candidates=64", "--option", "n_representers=10", "--quiet",
+                        "--json", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    res = json.loads(out.read_text())
+    assert [(row["d"], row["n"]) for row in res["results"]] == [(2, 12)]
+    assert [(row["d"], row["n"], row["falls"]) for row in res["fit"]] == [(2, 12, False), (2, 12, True)]
+    bad = subprocess.run([sys.executable, "-m", "mfgait.cli", "bench", "--speed", "--sizes", "4x150"],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "D:N pairs" in bad.stderr and "Traceback" not in bad.stderr

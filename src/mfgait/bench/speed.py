@@ -199,15 +199,16 @@ def format_speed_fit(rows: list[dict]) -> str:
 
 
 def run_speed(dims: Sequence[int] = (2, 4), ns: Sequence[int] = (50, 150, 300, 600), method: str = "mfes",
-              repeats: int = 3, options: dict | None = None, progress: TextIO | None = sys.stderr) -> dict:
+              repeats: int = 3, options: dict | None = None, progress: TextIO | None = sys.stderr,
+              settings: Sequence[tuple[int, int]] | None = None) -> dict:
+    """:func:`time_ask` (fixed model) for every (d, n) of ``dims`` x ``ns``, or for ``settings`` if given."""
     rows = []
-    for d in dims:
-        for n in ns:
-            row = time_ask(d, n, method, repeats, options)
-            rows.append(row)
-            if progress is not None:
-                print(f"  speed {method} d={d} n={n}: {row['median_ask_seconds']:.3f} s per ask", file=progress,
-                      flush=True)
+    for d, n in (settings if settings is not None else [(d, n) for d in dims for n in ns]):
+        row = time_ask(d, n, method, repeats, options)
+        rows.append(row)
+        if progress is not None:
+            print(f"  speed {method} d={d} n={n}: {row['median_ask_seconds']:.3f} s per ask", file=progress,
+                  flush=True)
     return {"method": method, "options": options or {}, "repeats": repeats, "results": rows}
 
 

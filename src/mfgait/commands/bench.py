@@ -41,6 +41,20 @@ def _count(text: str) -> int:
     return v
 
 
+def _sizes(text: str) -> list[tuple[int, int]]:
+    out = []
+    for item in text.split(","):
+        d, sep, n = item.strip().partition(":")
+        try:
+            dn = (int(d), int(n))
+        except ValueError:
+            dn = (0, 0)
+        if not sep or dn[0] < 1 or dn[1] < 1:
+            raise argparse.ArgumentTypeError(f"expected D:N pairs with D, N >= 1 (e.g. 4:150,4:1000), got {text!r}")
+        out.append(dn)
+    return out
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "bench", help="benchmark the optimization methods on two-source problems",
@@ -66,6 +80,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--json", type=Path, default=None, help="write the full result (traces) as JSON here")
     p.add_argument("--speed", action="store_true", help="run the speed benchmark instead")
     p.add_argument("--repeats", type=_count, default=3, help="--speed: asks timed per setting (default 3)")
+    p.add_argument("--sizes", type=_sizes, default=None, metavar="D:N,...",
+                   help="--speed: only these (dimension, observations) settings, for the fixed-model rows and the "
+                        "fitted rows, e.g. 4:150,4:1000 (default: the fixed rows for d 2, 4 and n 50-600, the "
+                        "fitted rows for 4:150,4:1000)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=run)
 
@@ -117,8 +135,9 @@ def run(args: argparse.Namespace) -> int:
 
         opts = {"n_representers": 50, **options}
         code = _code_version()
-        result = run_speed(repeats=max(1, args.repeats), options=opts, progress=progress)
-        result["fit"] = run_speed_fit(repeats=max(1, args.repeats), options=opts, progress=progress)
+        result = run_speed(repeats=max(1, args.repeats), options=opts, progress=progress, settings=args.sizes)
+        fit_settings = {"settings": args.sizes} if args.sizes is not None else {}
+        result["fit"] = run_speed_fit(repeats=max(1, args.repeats), options=opts, progress=progress, **fit_settings)
         result["command"] = " ".join(["mfgait", *sys.argv[1:]])
         result["code"] = code
         _write_json(args.json, result)
