@@ -29,9 +29,9 @@ def _outcome(x: np.ndarray, source: str) -> tuple[float, dict]:
     return cost, {"falls": (3 if x[1] > 0.5 else 2) if x[0] > 0.75 else 0, "n_runs": 3}
 
 
-def _study(tmp_path, model: ModelSpec, n: int = 24, seed: int = 3) -> Study:
+def _study(tmp_path, model: ModelSpec, n: int = 24, seed: int = 3, method: str = "mfes") -> Study:
     st = Study.create(tmp_path / f"s{seed}.db", {k: (0.0, 1.0) for k in NAMES}, {"sim": 1.0, "real": 3.0},
-                      method="mfes", model=model, seed=seed,
+                      method=method, model=model, seed=seed,
                       options={"falls": "constraint", "transform": "log", **FAST})
     X = np.random.default_rng(seed).random((n, 2))
     for i, x in enumerate(X):
@@ -115,6 +115,20 @@ def test_recommendation_with_pending_trials_uses_the_complete_data_only(tmp_path
     assert calls[0] == 1
     assert [f["number"] for f in t.info["fantasized"]] == [first.number]
     scratch = recommend(st.bounds, st.model, X, delta, y, np.random.default_rng([5, number, 1]), falls=falls,
+                        options=dict(st.options))
+    _assert_same(jsonable(scratch), t.info["recommendation"])
+    st.close()
+
+
+@pytest.mark.parametrize("method", ["es", "ei"])
+def test_real_only_methods_reuse_their_models_too(tmp_path, monkeypatch, method) -> None:
+    st = _study(tmp_path, FIXED, seed=4, method=method)
+    X, delta, y, falls = st.model_data()
+    number = st._next_number()
+    calls = _count_fall_fits(monkeypatch)
+    t = st.ask()
+    assert calls[0] == 1 and t.source == "real"
+    scratch = recommend(st.bounds, st.model, X, delta, y, np.random.default_rng([4, number, 1]), falls=falls,
                         options=dict(st.options))
     _assert_same(jsonable(scratch), t.info["recommendation"])
     st.close()
