@@ -1,0 +1,75 @@
+"""Where the time of one ``Study.ask()`` goes (issue 9 item 4): the study of ``mfgait bench --speed``'s
+"fitted + falls" row (4-D, method mfes, ``falls = "constraint"``, log-cost GP, ``n_representers`` 50), then
+``--repeats`` asks (each told), with the parts the proposal and the study record: the whole ask, the proposal
+(``seconds_propose``), the stored recommendation (``seconds_recommend``) and the proposal's own timing
+(``fit``: hyperparameters, cost GP and fall classifier; ``representers``; ``ep``; ``acquisition``).
+
+    python benchmarks/profile_ask.py --n 1000 --repeats 5 [--cprofile 30]
+
+``--cprofile K`` also prints the K functions with the most cumulative time over the timed asks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import pstats
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from mfgait.bench.speed import _fall_outcome
+from mfgait.bo import ModelSpec
+from mfgait.study import Study
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--n", type=int, default=150)
+    ap.add_argument("--d", type=int, default=4)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--cprofile", type=int, default=0, metavar="K")
+    args = ap.parse_args(argv)
+    d, n = args.d, args.n
+    names = [f"x{j}" for j in range(d)]
+    prof = cProfile.Profile() if args.cprofile else None
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="mfgait-profile-") as tmp:
+        st = Study.create(Path(tmp) / "s.db", {x: (0.0, 1.0) for x in names}, {"sim": 1.0, "real": 3.0},
+                          method="mfes", model=ModelSpec(), seed=0,
+                          options={"falls": "constraint", "transform": "log", "n_representers": 50})
+        X = np.random.default_rng([0, d, n]).random((n, d))
+        for i in range(n):
+            src = "real" if i % 2 else "sim"
+            v, attrs = _fall_outcome(X[i], src)
+            st.add_trial(dict(zip(names, X[i].tolist(), strict=True)), src, v, user_attrs=attrs)
+
+        def tell(t) -> None:
+            v, attrs = _fall_outcome(np.asarray(t.x), t.source)
+            st.tell(t, v, user_attrs=attrs)
+
+        tell(st.ask())  # the cold fit, as in the benchmark
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            if prof is not None:
+                prof.enable()
+            t = st.ask()
+            if prof is not None:
+                prof.disable()
+            rows.append({"ask": time.perf_counter() - t0, "propose": t.info["seconds_propose"],
+                         "recommend": t.info["seconds_recommend"], **t.info["timing"]})
+            tell(t)
+        st.close()
+    print(f"d={d} n={n}: seconds per ask (median, then every repeat){' under cProfile' if prof else ''}")
+    for k in rows[0]:
+        vals = [r[k] for r in rows]
+        print(f"  {k:>13} {np.median(vals):7.3f}   {' '.join(f'{v:.3f}' for v in vals)}")
+    if prof is not None:
+        pstats.Stats(prof).sort_stats("cumulative").print_stats(args.cprofile)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
