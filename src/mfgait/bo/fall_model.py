@@ -125,6 +125,15 @@ def _log_ratio(z: np.ndarray) -> np.ndarray:
     return np.exp(-0.5 * z * z - _LOG_SQRT_2PI - log_ndtr(z))
 
 
+def _b_matrix(K: np.ndarray, sW: np.ndarray) -> np.ndarray:
+    """``B = I + W^1/2 K W^1/2`` (R&W Alg. 3.1), built in place: the same values as the expression, without
+    its three temporaries."""
+    B = sW[:, None] * K
+    B *= sW[None, :]
+    B[np.diag_indices_from(B)] += 1.0
+    return B
+
+
 class FallGP:
     """Laplace-approximate GP classifier of falls over (theta, delta) with binomial counts.
 
@@ -196,8 +205,7 @@ class FallGP:
         for it in range(self.max_iter):
             self.iterations = it + 1
             sW = np.sqrt(W)
-            B = np.eye(m) + sW[:, None] * K * sW[None, :]
-            L = np.linalg.cholesky(B)
+            L = np.linalg.cholesky(_b_matrix(K, sW))
             b = W * (f - mu) + grad
             a_new = b - sW * cho_solve((L, True), sW * (K @ b))
             da = a_new - a
@@ -216,7 +224,7 @@ class FallGP:
                 self.converged = True
                 break
         sW = np.sqrt(W)
-        self.L = np.linalg.cholesky(np.eye(m) + sW[:, None] * K * sW[None, :])
+        self.L = np.linalg.cholesky(_b_matrix(K, sW))
         self.f, self.grad, self.sW = f, grad, sW
         # Laplace log marginal likelihood (R&W 3.32), binomial coefficients omitted
         self.log_marginal = float(psi - np.log(np.diag(self.L)).sum())
@@ -232,7 +240,8 @@ class FallGP:
         if self.X.shape[0]:
             Ks = self.kernel(self.X, self.delta, Xs, ds)
             mean = mean + Ks.T @ self.grad
-            v = solve_triangular(self.L, self.sW[:, None] * Ks, lower=True, check_finite=False)
+            Ks *= self.sW[:, None]  # W^1/2 k*, in place (Ks is this call's own array)
+            v = solve_triangular(self.L, Ks, lower=True, check_finite=False)
             var = var - np.einsum("ij,ij->j", v, v)
         return mean, np.maximum(var, 0.0)
 
