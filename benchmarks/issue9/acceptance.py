@@ -79,18 +79,21 @@ def main(argv: list[str] | None = None) -> int:
             continue
         row = {"run": db.stem, "exp": m["exp"], "method": m["method"], "seed": int(m["seed"]), **study_facts(db)}
         row["eval"] = eval_facts(root / f"{db.stem}-eval" / "evaluation.json")
+        rep = root / f"{db.stem}-report" / "summary.json"
+        row["stop"] = json.loads(rep.read_text())["stop_reason"].split(" (")[0] if rep.is_file() else None
         rows.append(row)
-    print("| run | evals | real | real falls | first real (P_fall; dist. to a sim fall) | recs neg / P>0.05 | "
-          "better | long falls opt/def | obstacle falls opt/def |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| run | evals | real | real falls | stop | first real (P_fall; dist. to a sim fall) | recs neg / P>0.05 | "
+          "recommendation | better | long falls opt/def | obstacle falls opt/def |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         e = r["eval"] or {}
         fr = "-" if r["first_real"] is None else (
             f"#{r['first_real']} ({_f(r['first_real_p_fall'])}; {_f(r['first_real_dist_to_sim_fall'], 2)})")
         lf, of = e.get("long_falls", {}), e.get("obstacle_falls", {})
-        print(f"| {r['run']} | {r['n_eval']} | {r['n_real']} | {r['real_falls']} | {fr} | "
+        rec = "(" + ", ".join(f"{v:.3f}" for v in (e.get("recommendation") or {}).values()) + ")"
+        print(f"| {r['run']} | {r['n_eval']} | {r['n_real']} | {r['real_falls']} | {r['stop'] or '-'} | {fr} | "
               f"{r['negative_recommendations']} / {r['risky_recommendations']} of {r['recommendations']} | "
-              f"{_f(e.get('improvement'), 1)}% | {lf.get('optimized')}/{lf.get('default')} | "
+              f"{rec} | {_f(e.get('improvement'), 1)}% | {lf.get('optimized')}/{lf.get('default')} | "
               f"{of.get('optimized')}/{of.get('default')} of {e.get('obstacle_trials')} |")
     groups: dict[tuple[str, str], list[dict]] = {}
     for r in rows:
