@@ -75,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     for db in sorted(root.glob("*.db")):
         m = RUN.match(db.stem)
-        if not m or not (root / f"{db.stem}.time").is_file():  # finished runs only
+        if not m or not (root / f"{db.stem}-report" / "summary.json").is_file():  # finished learns only
             continue
         row = {"run": db.stem, "exp": m["exp"], "method": m["method"], "seed": int(m["seed"]), **study_facts(db)}
         row["eval"] = eval_facts(root / f"{db.stem}-eval" / "evaluation.json")
@@ -90,7 +90,8 @@ def main(argv: list[str] | None = None) -> int:
         fr = "-" if r["first_real"] is None else (
             f"#{r['first_real']} ({_f(r['first_real_p_fall'])}; {_f(r['first_real_dist_to_sim_fall'], 2)})")
         lf, of = e.get("long_falls", {}), e.get("obstacle_falls", {})
-        rec = "(" + ", ".join(f"{v:.3f}" for v in (e.get("recommendation") or {}).values()) + ")"
+        rec = "(" + ", ".join(f"{v:.3f}" for v in (e.get("recommendation") or {}).values()) + ")" if e else \
+            "none (no evaluation)"
         print(f"| {r['run']} | {r['n_eval']} | {r['n_real']} | {r['real_falls']} | {r['stop'] or '-'} | {fr} | "
               f"{r['negative_recommendations']} / {r['risky_recommendations']} of {r['recommendations']} | "
               f"{rec} | {_f(e.get('improvement'), 1)}% | {lf.get('optimized')}/{lf.get('default')} | "
@@ -107,6 +108,7 @@ def main(argv: list[str] | None = None) -> int:
              "median_improvement": statistics.median(imp) if imp else None,
              "negative_or_risky_recommendations": sum(r["negative_recommendations"] + r["risky_recommendations"]
                                                       for r in rs),
+             "evaluated": sum(1 for r in rs if r["eval"]),
              "obstacle_falls": [sum(r["eval"]["obstacle_falls"][g] for r in rs if r["eval"])
                                 for g in ("optimized", "default")],
              "long_falls": [sum(r["eval"]["long_falls"][g] for r in rs if r["eval"]) for g in ("optimized", "default")]}
@@ -114,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"- {exp} {method}: seeds {a['seeds']}, real {a['n_real']}, real falls {a['real_falls']}, better "
               f"{', '.join(f'{v:.1f}' for v in imp)} (median {_f(a['median_improvement'], 1)}%), stored "
               f"recommendations negative or P>0.05: {a['negative_or_risky_recommendations']}, long falls opt/def "
-              f"{a['long_falls'][0]}/{a['long_falls'][1]}, obstacle falls opt/def "
+              f"{a['long_falls'][0]}/{a['long_falls'][1]} ({a['evaluated']} evaluated), obstacle falls opt/def "
               f"{a['obstacle_falls'][0]}/{a['obstacle_falls'][1]}")
     print()
     for exp, target in TARGET.items():
