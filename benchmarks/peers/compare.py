@@ -266,6 +266,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--methods", default=",".join(DEFAULT_METHODS),
                    help=f"comma-separated; mfgait: {', '.join(MFGAIT_METHODS)}; peers: {', '.join(PEER_METHODS)}")
     p.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1 (default 10)")
+    p.add_argument("--seed-list", default="", help="comma-separated seeds instead of 0..N-1 (spot checks)")
     p.add_argument("--budget", type=float, default=20.0, help="total cost budget per run (default 20)")
     p.add_argument("--budget-for", action="append", default=[], metavar="PROBLEM=C",
                    help="a different budget for one problem (repeatable)")
@@ -387,6 +388,12 @@ def main(argv: list[str] | None = None) -> int:
         name, _, val = item.partition("=")
         budgets[name] = float(val)
     settings = peer_settings(args)
+    try:
+        seeds = [int(v) for v in args.seed_list.split(",") if v.strip()] or list(range(args.seeds))
+    except ValueError:
+        print(f"compare: error: --seed-list {args.seed_list!r} is not a comma-separated list of integers",
+              file=sys.stderr)
+        return 2
     workdir = str(args.workdir or Path("/tmp") / f"mfgait-peers-{os.getpid()}")
 
     data = {"runs": []}
@@ -406,13 +413,13 @@ def main(argv: list[str] | None = None) -> int:
         "budgets": {**data.get("budgets", {}), **budgets},
         "problems": list(dict.fromkeys(data.get("problems", []) + problems)),
         "methods": list(dict.fromkeys(data.get("methods", []) + methods)),
-        "seeds": sorted(set(data.get("seeds", [])) | set(range(args.seeds))),
+        "seeds": sorted(set(data.get("seeds", [])) | set(seeds)),
         "peer_settings": settings,
     })
     done = {(r["problem"], r["method"], r["seed"]) for r in data["runs"]}
     tasks = []
     for prob in problems:  # problem-major: an interrupted run has complete problems
-        for seed in range(args.seeds):
+        for seed in seeds:
             todo = [m for m in methods if (prob, m, seed) not in done]
             if todo:
                 tasks.append((prob, seed, todo))
