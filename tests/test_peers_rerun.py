@@ -69,6 +69,14 @@ def test_subsection_compares_and_keeps_the_recorded_section(tmp_path):
     # the re-run peer is compared on its own seeds: mfes median of seeds 0, 1 = 1.5e-3, mfes-fit 0.15, peer 0.03
     assert "seeds 0..1 (2) at cost 8: `mfes-fit` 0.15 LOSES to `botorch-mf-mes` 0.03; `mfes` 1.5e-03 beats" in body
     assert "| `botorch-mf-mes` (recorded r0 (2026-01-01)) | 3 | 1.5 [1, 2] |" in body
+    assert "recorded 2.5e-03 on 3 seeds (different seed sets" in body
+    # the same seeds 0..2 as the recorded row: a reproduction check, exact as printed
+    same = [r for r in runs if r["method"] != "botorch-mf-mes"]
+    same += [_run("botorch-mf-mes", s, [m, r]) for s, (m, r) in enumerate([(1.0, 1e-3), (1.5, 2.5e-3), (2.0, 4e-3)])]
+    assert "its recorded row (same seeds): the same medians" in subsection({**data, "runs": same}, RECORDED, "r0")
+    same[-1]["trace"][-1]["regret"] = 9e-3  # median of 1e-3, 2.5e-3, 9e-3 is still 2.5e-3
+    same[-2]["trace"][-1]["regret"] = 8e-3  # now 8e-3
+    assert "DIFFERENT medians: 1.5 vs 1.5, 8.0e-03 vs 2.5e-03" in subsection({**data, "runs": same}, RECORDED, "r0")
     assert "**1 of 1** problems (toy)" in body and "**0 of 1** problems." in body
 
     f = tmp_path / "RESULTS.md"

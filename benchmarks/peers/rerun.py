@@ -114,6 +114,19 @@ def problem_block(problem: str, runs: list[dict], budgets: list[float], recorded
         if parts:
             lines.append(f"- re-run `{p}`, on its seeds {seeds[0]}..{seeds[-1]} ({len(seeds)}) at cost "
                          f"{budgets[-1]:g}: " + "; ".join(parts))
+        if p in recorded and len(recorded[p]["medians"]) == len(budgets):
+            mine = [_fmt(summary[p][f"{b:g}"].get("median")) for b in budgets]
+            theirs = [_fmt(v) for v in recorded[p]["medians"]]
+            same_seeds = seeds == list(range(len(seeds))) and recorded[p]["seeds"] == str(len(seeds))
+            if same_seeds:
+                word = ("the same medians at every budget (as printed)" if mine == theirs
+                        else "DIFFERENT medians: " + ", ".join(f"{a} vs {b}" for a, b in zip(mine, theirs,
+                                                                                           strict=True)))
+                lines.append(f"- re-run `{p}` against its recorded row (same seeds): {word}")
+            else:
+                lines.append(f"- re-run `{p}` median at cost {budgets[-1]:g}: {mine[-1]} on seeds "
+                             f"{seeds[0]}..{seeds[-1]}; recorded {theirs[-1]} on {recorded[p]['seeds']} seeds "
+                             "(different seed sets, not a reproduction check)")
     return "\n".join(lines).rstrip() + "\n", outcome
 
 
