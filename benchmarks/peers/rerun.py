@@ -146,7 +146,8 @@ def subsection(data: dict, results_text: str, label: str, preface: str = "") -> 
         *data.get("commands", []),
         "```",
         "",
-        f"Code of the last command: `{code.get('commit', '?')}`" + (f" + uncommitted {', '.join(dirty)}" if dirty else "")
+        f"Code of the last command: `{code.get('commit', '?')}`"
+        + (f" + uncommitted {', '.join(dirty)}" if dirty else "")
         + f"; run {data.get('started', '?')} to {data.get('finished', '?')}, "
         f"{data.get('protocol', {}).get('jobs', '?')} task(s) at a time on a shared 2-core machine.",
         "",
