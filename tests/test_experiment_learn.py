@@ -206,10 +206,10 @@ class NaNBatch:
 
     workers = 1
 
-    def run(self, gains, seeds):
+    def run(self, gains, seeds, probe_seeds=()):
         from mfgait.robot.outcome import TrialOutcome
 
-        return [TrialOutcome(cost=float("nan"), seed=s) for s in seeds]
+        return [TrialOutcome(cost=float("nan"), seed=s) for s in [*seeds, *probe_seeds]]
 
     def close(self):
         pass

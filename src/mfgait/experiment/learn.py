@@ -343,7 +343,7 @@ class Learner:
         n_probes = self.cfg.sim.probes if source == "sim" else 0  # the sim standing in for the robot: no probes
         probe_seeds = [trial_seed(self.cfg.seed, PROBE_STREAM, trial.number, k) for k in range(n_probes)]
         try:
-            runs = batch.run(gains, seeds, probe_seeds) if probe_seeds else batch.run(gains, seeds)
+            runs = batch.run(gains, seeds, probe_seeds)
             outcomes, probes = runs[:len(seeds)], runs[len(seeds):]
         except Exception as exc:  # the trial function (or its worker) failed: a failed trial, never a pending one
             return self._fail(trial, f"simulation: {_describe(exc)}", t0, {"rerun": rerun, **_trace(exc)})
