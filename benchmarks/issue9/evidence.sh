@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The multi-seed runs of issue 9's acceptance (and the re-run of docs/RESULTS.md (a)-(e) of issue 12), two at a
+# The multi-seed runs of issue 9's acceptance (docs/RESULTS.md (A)-(D), the re-run of issue 12), two at a
 # time, each by benchmarks/issue4/run_cfg.sh (learn with the config as written, report, evaluate 15 proxy trials
 # against the default gains, 5 long trials, OBSTACLE_TRIALS obstacle trials per gain set):
 #     OUT=runs/issue9/evidence OBSTACLE_TRIALS=5 benchmarks/issue9/evidence.sh [JOBS]
@@ -17,7 +17,6 @@ list() {
   for s in 0 1 2 3 4; do
     for m in mfes random es; do echo "examples/gait4d.toml $m $s"; done
   done
-  echo "examples/foot2d_simonly.toml mfes 0"
-  for s in 0 1 2; do echo "benchmarks/issue9/foot2d_probes.toml mfes $s"; done
+  for s in 0 1 2; do echo "examples/foot2d_simonly.toml es $s sim"; done   # evaluated in the sim world
 }
 if [ "${2:-}" = "-" ]; then cat; else list; fi | xargs -P "$jobs" -L 1 nice -n 10 benchmarks/issue4/run_cfg.sh
