@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from sklearn.gaussian_process import GaussianProcessRegressor
-from sklearn.gaussian_process.kernels import RBF, ConstantKernel, RationalQuadratic
+from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Matern, RationalQuadratic
 
 from mfgait.bo import RQ, SE, ModelSpec, MultiFidelityGP
+from mfgait.bo.kernels import Matern52, make_kernel
 
 
 def _rel(a: np.ndarray, b: np.ndarray) -> float:
@@ -117,3 +118,16 @@ def test_spec_thesis_defaults() -> None:
     ls = spec.resolved_lengthscales(np.array([[0.0, 4.0], [-1.0, 1.0]]))
     assert np.allclose(ls, [0.5, 0.25])
     assert ModelSpec.from_dict(spec.to_dict()) == spec
+
+
+def test_matern52_against_scikit_learn() -> None:
+    """Matern-5/2 (R&W eq. 4.17) equals scikit-learn's Matern(nu=2.5) with ARD lengthscales, Gram and cross."""
+    rng = np.random.default_rng(3)
+    A, B = rng.random((7, 3)), rng.random((5, 3))
+    ls, std = np.array([0.3, 0.7, 1.4]), 1.7
+    ref = ConstantKernel(std**2, "fixed") * Matern(length_scale=ls, length_scale_bounds="fixed", nu=2.5)
+    k = make_kernel("matern52", ls, std)
+    assert isinstance(k, Matern52)
+    np.testing.assert_allclose(k(A, B), ref(A, B), rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(k(A), ref(A), rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(k.diag(A), np.full(7, std**2))

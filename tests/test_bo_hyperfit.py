@@ -45,7 +45,7 @@ def _finite_difference(spec: ModelSpec, bounds, X, delta, y, h: float = 1e-6) ->
     return np.array(out)
 
 
-@pytest.mark.parametrize("kernel", ["se", "rq"])
+@pytest.mark.parametrize("kernel", ["se", "rq", "matern52"])
 @pytest.mark.parametrize("sources", ["both", "sim-only", "real-only"])
 def test_analytic_gradient_matches_finite_differences(kernel: str, sources: str) -> None:
     X, delta, y = _mf_data(0)

@@ -17,8 +17,9 @@ likelihood is R&W (Rasmussen & Williams 2006) eq. (5.9),
 ``d/dh log p(y|X,h) = 1/2 tr((alpha alpha^T - K^-1) dK/dh)``, for the MF kernel (4.20)
 ``k = s_sim^2 P(r2) + delta delta' s_eps^2 P(r2)`` (P the SE or RQ profile, r2 the ARD distance):
 ``dK/dlog s_sim = 2 s_sim^2 P``, ``dK/dlog s_eps = 2 s_eps^2 (delta delta') o P``,
-``dK/dlog l_j = (s_sim^2 + delta delta' s_eps^2) o Q o (x_j - x_j')^2 / l_j^2`` with ``Q = P`` (SE) or
-``Q = P / (1 + r2 / (2 alpha))`` (RQ), and the noise terms on the diagonal. The lengthscale traces are
+``dK/dlog l_j = (s_sim^2 + delta delta' s_eps^2) o Q o (x_j - x_j')^2 / l_j^2`` with ``Q = -2 dP/dr2``:
+``Q = P`` (SE), ``Q = P / (1 + r2 / (2 alpha))`` (RQ) or ``Q = 5/3 (1 + s) exp(-s)``, ``s = sqrt(5 r2)``
+(Matern-5/2), and the noise terms on the diagonal. The lengthscale traces are
 reduced to matrix-vector products, so one evaluation costs a Cholesky, ``K^-1`` and O(n^2 d).
 
 The prior centre (``ModelSpec.prior``):
@@ -160,6 +161,12 @@ class _LML:
             r2 *= -0.5
             P = np.exp(r2, out=r2)
             Q = P.copy()
+        elif self.kernel == "matern52":  # Q = -2 dP/dr2 = 5/3 (1 + s) exp(-s), s = sqrt(5 r2)
+            s = np.sqrt(5.0 * r2, out=r2)
+            ex = np.exp(-s)
+            Q = (1.0 + s) * ex
+            P = Q + (s * s / 3.0) * ex
+            Q *= 5.0 / 3.0
         else:
             r2 *= 0.5 / self.alpha
             r2 += 1.0

@@ -1,6 +1,9 @@
 """Stationary covariance functions and the multi-fidelity kernel (thesis Sec. 4.2, 4.4).
 
-Both kernels use one lengthscale per input dimension (ARD): the scaled squared distance is
+The thesis's kernels are SE (4.14) and RQ (4.15); Matern-5/2 (Rasmussen & Williams 2006, eq. 4.17 with
+nu = 5/2) is the usual default of general-purpose Bayesian optimization (Snoek, Larochelle and Adams,
+"Practical Bayesian optimization of machine learning algorithms", NeurIPS 2012: twice differentiable, less
+smooth than SE). All kernels use one lengthscale per input dimension (ARD): the scaled squared distance is
 ``r2 = sum_j ((x_j - x'_j) / l_j)^2``, i.e. the matrix ``l^-1`` of (4.14)/(4.15) is read as
 ``diag(l)^-2`` (the usual GPML / scikit-learn convention, so ``l`` is in the units of the input).
 """
@@ -10,6 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+KERNELS = ("rq", "se", "matern52")
 
 
 def _as_2d(X: np.ndarray, d: int) -> np.ndarray:
@@ -82,6 +87,15 @@ class SE(StationaryKernel):
 
 
 @dataclass
+class Matern52(StationaryKernel):
+    """Matern-5/2 kernel (R&W eq. 4.17, nu = 5/2): ``sigma^2 (1 + s + s^2 / 3) exp(-s)``, ``s = sqrt(5 r2)``."""
+
+    def profile(self, r2: np.ndarray) -> np.ndarray:
+        s = np.sqrt(5.0 * r2)
+        return (1.0 + s + s * s / 3.0) * np.exp(-s)
+
+
+@dataclass
 class RQ(StationaryKernel):
     """Rational quadratic kernel (4.15): ``sigma^2 (1 + r2 / (2 alpha))^-alpha``."""
 
@@ -101,13 +115,15 @@ class RQ(StationaryKernel):
 
 
 def make_kernel(name: str, lengthscales: np.ndarray, std: float, alpha: float = 0.25) -> StationaryKernel:
-    """Kernel by name (``"se"`` or ``"rq"``)."""
+    """Kernel by name: ``"se"``, ``"rq"`` or ``"matern52"``."""
     key = name.lower()
     if key == "se":
         return SE(lengthscales, std)
+    if key == "matern52":
+        return Matern52(lengthscales, std)
     if key == "rq":
         return RQ(lengthscales, std, alpha)
-    raise ValueError(f"unknown kernel {name!r}; choose 'se' or 'rq'")
+    raise ValueError(f"unknown kernel {name!r}; choose one of {', '.join(KERNELS)}")
 
 
 @dataclass
