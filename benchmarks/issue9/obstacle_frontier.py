@@ -6,7 +6,8 @@ per gain set, "better than default" in the standard trials and both fall counts;
 best improvement among the gain sets that fall no more often than the default gains in either test.
 
     python benchmarks/issue9/obstacle_frontier.py [--config examples/foot2d.toml] [--grid 9] [--trials 15]
-        [--p-range 0 2] [--d-range 0 2]
+        [--p-range 0 2] [--d-range 0 2] [--json OUT.json]
+    python benchmarks/issue9/obstacle_frontier.py --matrix OUT.json     # the table of docs/RESULTS.md (I)
 """
 
 from __future__ import annotations
@@ -43,6 +44,24 @@ def evaluate(config: str, p: float, d: float, trials: int, obstacle: int, group:
             int(sum(bool(t.fell) for t in tr if t.test == "obstacle")))
 
 
+def matrix(path: str) -> str:
+    """A markdown matrix (rows P, columns D) of "better% standard falls / obstacle falls" from a ``--json`` file."""
+    with open(path) as fh:
+        data = json.load(fh)
+    rows = data["rows"]
+    ps, ds = sorted({r["P"] for r in rows}), sorted({r["D"] for r in rows})
+    cell = {(r["P"], r["D"]): r for r in rows}
+    out = ["| P \\ D | " + " | ".join(f"{d:.3g}" for d in ds) + " |", "|---" * (len(ds) + 1) + "|"]
+    for p in ps:
+        cells = []
+        for d in ds:
+            r = cell.get((p, d))
+            falls = f"{r.get('standard_falls', '-')}/{r['obstacle_falls']}" if r else ""
+            cells.append("" if r is None else f"{r['better']:.0f}% {falls}")
+        out.append(f"| {p:.3g} | " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="examples/foot2d.toml")
@@ -55,7 +74,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--obstacle", type=int, default=5)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--matrix", default=None, metavar="JSON", help="print the matrix of a --json file and exit")
     args = ap.parse_args(argv)
+    if args.matrix:
+        print(matrix(args.matrix))
+        return 0
     base, base_std_falls, base_falls = evaluate(args.config, 0.5, 1.0, args.trials, args.obstacle, group="default",
                                 workers=args.workers)
     print(f"default (0.5, 1.0): cost {base:.4f}, standard falls {base_std_falls}/{args.trials}, obstacle falls "
