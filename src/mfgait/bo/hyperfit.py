@@ -58,6 +58,7 @@ from mfgait.bo.spec import ModelSpec
 
 REFIT_ALWAYS_UNTIL = 300  # observations: up to here every proposal refits (median 0.05 s at n=150, 4-D, loaded machine)
 REFIT_GROWTH = 0.05  # beyond: refit when the history grew by 5% since the last fit
+STD_ERR_FRAC = 0.5  # data prior: std_err = this * std_sim with fewer than 3 real points
 STD_ERR_MIN_FRAC = 0.05  # data prior: std_err at least 5% of std_sim
 NOISE_FRAC = 0.1  # data prior: noise = 10% of the source's signal std
 LS_FRAC = 0.25  # data prior: lengthscale = width / 4 unless the spec gives lengthscales
@@ -103,7 +104,7 @@ def data_prior(spec: ModelSpec, bounds: np.ndarray, X: np.ndarray, delta: np.nda
     else:  # one value: its magnitude is the only scale there is
         std_sim = abs(mean_sim) if mean_sim != 0 else 1.0
     # without both sources the error's mean cannot be estimated: the spec's (0 by default; a calibration's)
-    mean_err, std_err = (float(spec.mean_err) if not np.any(real) else 0.0), 0.5 * std_sim
+    mean_err, std_err = (float(spec.mean_err) if not np.any(real) else 0.0), STD_ERR_FRAC * std_sim
     if np.sum(sim) >= 2 and np.any(real):
         gp = MultiFidelityGP(*_kernels(spec, ls, std_sim, 0.0), mean_sim=mean_sim,
                              noise_sim=NOISE_FRAC * std_sim).fit(X[sim], np.zeros(int(np.sum(sim))), y[sim])
