@@ -26,6 +26,7 @@ import numpy as np
 
 PROBLEMS = ("forrester", "currin", "gp-prior-1d", "branin", "gp-prior-2d", "park", "hartmann3")
 _CONSTANTS = {"err": "STD_ERR_FRAC", "ls": "LS_FRAC", "noise": "NOISE_FRAC"}
+_DEFAULTS: dict[str, dict[str, float]] = {}  # the module's values, read before the first change
 
 
 def parse_variant(text: str) -> dict[str, str]:
@@ -50,9 +51,9 @@ def _task(args: tuple[str, str, int, str]) -> dict:
     from mfgait.bo import ModelSpec, hyperfit
 
     items = parse_variant(variant)
-    for key, name in _CONSTANTS.items():
-        if key in items:
-            setattr(hyperfit, name, float(items[key]))
+    defaults = _DEFAULTS.setdefault("values", {name: getattr(hyperfit, name) for name in _CONSTANTS.values()})
+    for key, name in _CONSTANTS.items():  # a pool worker runs tasks of several variants: reset every constant
+        setattr(hyperfit, name, float(items[key]) if key in items else defaults[name])
     problem = load_problem(problem_name)
     spec = ModelSpec(kernel=items.get("kernel", "rq"))
     path = Path(workdir) / f"{variant}-{problem_name}-{seed}.db".replace("=", "_").replace("@", "_")
