@@ -22,20 +22,20 @@ from mfgait.commands.evaluate import build_setup, register
 from mfgait.report.eval_run import Job, run_jobs
 
 
-def _setup(config: str, p: float, d: float, trials: int, obstacle: int):
+def _setup(config: str, p: float, d: float, trials: int, obstacle: int, world: str = "proxy"):
     import argparse as ap
 
     parser = ap.ArgumentParser()
     register(parser.add_subparsers(dest="cmd"))
     args = parser.parse_args(["evaluate", "--config", config, "--params", f"FootAngleY.P={p}", f"FootAngleY.D={d}",
-                              "--trials", str(trials), "--obstacle-trials", str(obstacle), "--world", "proxy"])
+                              "--trials", str(trials), "--obstacle-trials", str(obstacle), "--world", world])
     return build_setup(args)
 
 
 def evaluate(config: str, p: float, d: float, trials: int, obstacle: int, group: str = "optimized",
-             workers: int = 2) -> tuple[float, int, int]:
+             workers: int = 2, world: str = "proxy") -> tuple[float, int, int]:
     """(mean standard cost with penalty, standard falls, obstacle falls) of one gain set, on evaluate's seeds."""
-    s = _setup(config, p, d, trials, obstacle)
+    s = _setup(config, p, d, trials, obstacle, world)
     jobs = [Job(group, "standard", i, s.seed + i) for i in range(trials)]
     jobs += [Job(group, "obstacle", i, s.seed + 20_000 + i) for i in range(obstacle)]
     tr = run_jobs(s, jobs, workers=workers)
@@ -73,6 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--trials", type=int, default=15)
     ap.add_argument("--obstacle", type=int, default=5)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--world", choices=("proxy", "sim"), default="proxy", help="where the trials run (default proxy)")
     ap.add_argument("--json", default=None)
     ap.add_argument("--matrix", default=None, metavar="JSON", help="print the matrix of a --json file and exit")
     args = ap.parse_args(argv)
@@ -80,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
         print(matrix(args.matrix))
         return 0
     base, base_std_falls, base_falls = evaluate(args.config, 0.5, 1.0, args.trials, args.obstacle, group="default",
-                                workers=args.workers)
+                                                workers=args.workers, world=args.world)
     print(f"default (0.5, 1.0): cost {base:.4f}, standard falls {base_std_falls}/{args.trials}, obstacle falls "
           f"{base_falls}/{args.obstacle}", flush=True)
     print("| FootAngleY (P, D) | standard cost | better than default | standard falls | obstacle falls |")
@@ -88,7 +89,8 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     for p in np.linspace(*args.p_range, args.grid):
         for d in np.linspace(*args.d_range, args.grid):
-            c, sf, f = evaluate(args.config, float(p), float(d), args.trials, args.obstacle, workers=args.workers)
+            c, sf, f = evaluate(args.config, float(p), float(d), args.trials, args.obstacle, workers=args.workers,
+                                world=args.world)
             better = 100.0 * (1.0 - c / base)
             rows.append({"P": float(p), "D": float(d), "cost": c, "better": better, "standard_falls": sf,
                          "obstacle_falls": f})
