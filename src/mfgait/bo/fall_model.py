@@ -95,7 +95,8 @@ class FallData:
 @dataclass
 class FallSpec:
     """Hyperparameters of :class:`FallGP` (reasons in the module docstring). ``lengthscales=None``: the
-    caller's (the cost model's) lengthscales."""
+    caller's (the cost model's) lengthscales. ``fit=True``: :func:`fit_fall_model` fits the ARD
+    lengthscales by type-II MAP around the caller's (:mod:`mfgait.bo.fall_fit`); the means and stds stay."""
 
     mean_sim: float = -1.5
     mean_err: float = 0.0
@@ -105,6 +106,7 @@ class FallSpec:
     alpha: float = 0.25
     link: str = "probit"
     lengthscales: list[float] | None = None
+    fit: bool = False
 
     @classmethod
     def from_options(cls, options: dict | None) -> FallSpec:
@@ -114,6 +116,8 @@ class FallSpec:
         unknown = sorted(set(d) - known)
         if unknown:
             raise ValueError(f"unknown fall_model option(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+        if not isinstance(d.get("fit", False), bool):
+            raise ValueError(f"fall_model option fit must be true or false, got {d['fit']!r}")
         return cls(**d)
 
     def to_dict(self) -> dict:
@@ -152,6 +156,7 @@ class FallGP:
         self.dim = int(ls.size)
         self.tol = float(tol)
         self.max_iter = int(max_iter)
+        self.fall_fit = None  # set by fit_fall_model with FallSpec(fit=True): the lengthscale fit (bo.fall_fit)
         self.fit(FallData.empty(self.dim))
 
     def prior_mean(self, delta: np.ndarray) -> np.ndarray:
@@ -255,6 +260,21 @@ class FallGP:
         return expit(g) @ (w / w.sum())
 
 
-def fit_fall_model(data: FallData, lengthscales: np.ndarray, spec: FallSpec | None = None) -> FallGP:
-    """A :class:`FallGP` with ``spec`` (default :class:`FallSpec`) conditioned on ``data``."""
-    return FallGP(spec or FallSpec(), np.asarray(lengthscales, dtype=float)).fit(data)
+def fit_fall_model(data: FallData, lengthscales: np.ndarray, spec: FallSpec | None = None,
+                   widths: np.ndarray | None = None) -> FallGP:
+    """A :class:`FallGP` with ``spec`` (default :class:`FallSpec`) conditioned on ``data``.
+
+    With ``spec.fit`` (and no fixed ``spec.lengthscales``) its lengthscales are the type-II MAP fit of
+    :func:`mfgait.bo.fall_fit.fit_lengthscales` centred on ``lengthscales`` (``widths``: the box widths, the
+    cap of the fit's bounds); the result's ``fall_fit`` is that fit (None without it)."""
+    spec = spec or FallSpec()
+    ls = np.asarray(lengthscales, dtype=float)
+    fit = None
+    if spec.fit and spec.lengthscales is None:
+        from mfgait.bo.fall_fit import fit_lengthscales
+
+        fit = fit_lengthscales(data, spec, ls, widths)
+        ls = fit.lengthscales
+    gp = FallGP(spec, ls).fit(data)
+    gp.fall_fit = fit
+    return gp

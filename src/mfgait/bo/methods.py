@@ -115,9 +115,10 @@ class Models:
         if pb.falls is not None:
             fspec = FallSpec.from_options(opts)
             ls = self.spec.resolved_lengthscales(pb.bounds)
-            fgp = fit_fall_model(pb.falls, ls, fspec)
+            widths = pb.bounds[:, 1] - pb.bounds[:, 0]
+            fgp = fit_fall_model(pb.falls, ls, fspec, widths)
             probe = pb.falls.probe
-            pgp = fit_fall_model(probe, ls, fspec) if probe is not None and len(probe) else None
+            pgp = fit_fall_model(probe, ls, fspec, widths) if probe is not None and len(probe) else None
             self.safety = Safety(fgp, p_fall_real=_prob(opts, "p_fall_real", 0.05),
                                  p_safe=_prob(opts, "p_safe", 0.5),
                                  p_fall_recommend=_prob(opts, "p_fall_recommend", 0.05),
@@ -125,10 +126,14 @@ class Models:
             self.fall_info = {"n": len(pb.falls), "falls": float(pb.falls.k.sum()), "trials": float(pb.falls.n.sum()),
                               "newton_iterations": fgp.iterations, "converged": fgp.converged,
                               "p_fall_real": self.safety.p_fall_real, "p_safe": self.safety.p_safe}
+            if fgp.fall_fit is not None:  # FallSpec(fit=True): the fitted lengthscales against the cost model's
+                self.fall_info["fit"] = fgp.fall_fit.info()
             if pgp is not None:
                 self.fall_info["probe"] = {"n": len(probe), "falls": float(probe.k.sum()),
                                            "trials": float(probe.n.sum()), "converged": pgp.converged,
                                            "p_probe_fall": self.safety.p_probe_fall}
+                if pgp.fall_fit is not None:
+                    self.fall_info["probe"]["fit"] = pgp.fall_fit.info()
 
     def complete(self) -> Models:
         """These models without the pending points: the cost GP ``gp_complete`` (the same object when

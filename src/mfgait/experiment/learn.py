@@ -105,6 +105,8 @@ def study_options(cfg: ExperimentConfig, method: str) -> dict[str, Any]:
         opts.update(p_fall_real=cfg.safety.p_fall_real, p_fall_recommend=cfg.safety.p_fall_recommend)
         if cfg.sim.probes:
             opts["p_probe_fall"] = cfg.safety.p_probe_fall
+        if cfg.safety.fit_fall_model:  # only when set: a study without it keeps the options it always had
+            opts["fall_model"] = {"fit": True}
     if method == "random":
         opts["rho"] = 0.125
     return opts
