@@ -160,7 +160,7 @@ def fit_lengthscales(data: FallData, spec: FallSpec, centre: np.ndarray, widths:
     t0 = np.clip(np.log(c), np.log(lo), np.log(hi))
     f_centre = -negobj(t0)[0]
     if len(data) == 0:
-        return FallFit(np.exp(t0), c, lo, hi, f_centre, f_centre, state["n"], True)
+        return FallFit(np.clip(c, lo, hi), c, lo, hi, f_centre, f_centre, state["n"], True)
     res = minimize(negobj, t0, jac=True, method="L-BFGS-B", bounds=list(zip(np.log(lo), np.log(hi), strict=True)),
                    options={"maxiter": 100, "ftol": 1e-9, "gtol": 1e-6})
     t, val = (res.x, -float(res.fun)) if -float(res.fun) >= f_centre else (t0, f_centre)
