@@ -14,10 +14,9 @@ box (beyond that the data cannot tell lengthscales apart, and a longer one would
 Gradient: analytic, R&W Algorithm 5.1 (eq. 5.22-5.24): the explicit part ``1/2 a^T C_j a - 1/2 tr(R C_j)``
 with ``R = W^1/2 B^-1 W^1/2`` and ``C_j = dK/d log l_j``, plus the implicit part through the mode,
 ``s2^T (C_j grad - K R C_j grad)`` with ``s2 = d log q / d f_hat = -1/2 diag((K^-1 + W)^-1) dW/df``. Since
-``W = -d2 log p``, that is ``+1/2 diag(...) d^3 log p``: the sign printed in R&W's eq. 5.23 and Alg. 5.1
-line 7 would be that of ``dW/df``; the sign here is the one that matches finite differences and
-scikit-learn's gradient (tests/test_bo_fall_fit.py). The binomial counts keep the likelihood factorized, so
-``d^3 log p`` is diagonal (formulas in :func:`_third_derivative`).
+``W = -d2 log p``, that is ``+1/2 diag(...) d^3 log p`` (``d(-1/2 log|B|)/df_i``); the sign is the one
+that matches central finite differences and scikit-learn's gradient (tests/test_bo_fall_fit.py). The binomial
+counts keep the likelihood factorized, so ``d^3 log p`` is diagonal (formulas in :func:`_third_derivative`).
 
 L-BFGS-B (scipy) with that gradient, from the centre, with each evaluation's Newton mode started at the
 prior mean: warm-starting Newton from the previous evaluation's mode needs ``K^-1 (f - m)`` (a least-squares
@@ -115,7 +114,7 @@ def log_marginal_and_grad(gp: FallGP) -> tuple[float, np.ndarray]:
     F = _kernel_factor(gp, diff2.sum(-1), K)
     sW, L, a = gp.sW, gp.L, gp.grad  # at the mode a = K^-1 (f - m) = grad log p
     # R = W^1/2 B^-1 W^1/2; C = L^-1 W^1/2 K; s2 = d log q / d f_hat = -1/2 diag(K - C^T C) dW/df, with
-    # dW/df = -d3 log p (the sign of R&W's printed eq. 5.23 / Alg. 5.1 line 7 is that of dW/df, not d3)
+    # dW/df = -d3 log p
     R = sW[:, None] * cho_solve((L, True), np.diag(sW))
     C = solve_triangular(L, sW[:, None] * K, lower=True)
     s2 = 0.5 * (np.diag(K) - np.einsum("ij,ij->j", C, C)) * _third_derivative(gp)
