@@ -238,7 +238,7 @@ def test_read_only_study_file_in_a_writable_folder(tmp_path):
     ({"noise_sim": float("inf")}, "noise_sim"),
     ({"std_err": -2.0}, "std_err"),
     ({"alpha": 0.0}, "alpha"),
-    ({"kernel": "matern52"}, "kernel"),
+    ({"kernel": "matern32"}, "kernel"),
     ({"mean_sim": float("nan")}, "mean_sim"),
     ({"lengthscales": ["a", 1.0]}, "lengthscales[0]"),
 ])
