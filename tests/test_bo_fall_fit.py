@@ -61,7 +61,8 @@ def _fd_grad(spec, ls, data, h=1e-5):
     return np.array(out)
 
 
-@pytest.mark.parametrize("link,kernel", [("probit", "se"), ("probit", "rq"), ("logit", "se"), ("logit", "rq")])
+@pytest.mark.parametrize("link,kernel", [("probit", "se"), ("probit", "rq"), ("logit", "se"), ("logit", "rq"),
+                                         ("probit", "matern52")])
 def test_gradient_matches_finite_differences_with_counts_and_both_sources(link, kernel):
     rng = np.random.default_rng(5)
     m = 28

@@ -93,10 +93,17 @@ def _third_derivative(gp: FallGP) -> np.ndarray:
 
 def _kernel_factor(gp: FallGP, r2: np.ndarray, K: np.ndarray) -> np.ndarray:
     """``F`` with ``dK / d log l_j = F o D_j``, ``D_j = (x_j - x'_j)^2 / l_j^2``: ``F = K`` for the SE kernel
-    (4.14), ``K / (1 + r2 / (2 alpha))`` for the RQ kernel (4.15) (both parts share the lengthscales)."""
-    if gp.spec.kernel.lower() == "se":
+    (4.14), ``K / (1 + r2 / (2 alpha))`` for the RQ kernel (4.15), ``K 5/3 (1 + s) / (1 + s + s^2 / 3)`` with
+    ``s = sqrt(5 r2)`` for Matern-5/2 (R&W 4.17) (both parts share the lengthscales)."""
+    kind = gp.spec.kernel.lower()
+    if kind == "se":
         return K
-    return K / (1.0 + r2 / (2.0 * gp.spec.alpha))
+    if kind == "matern52":
+        s = np.sqrt(5.0 * r2)
+        return K * (5.0 / 3.0) * (1.0 + s) / (1.0 + s + s * s / 3.0)
+    if kind == "rq":
+        return K / (1.0 + r2 / (2.0 * gp.spec.alpha))
+    raise ValueError(f"fall fit: no lengthscale gradient for kernel {gp.spec.kernel!r}")
 
 
 def log_marginal_and_grad(gp: FallGP) -> tuple[float, np.ndarray]:
