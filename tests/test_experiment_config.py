@@ -219,3 +219,11 @@ def test_example_configs_are_valid():
             continue
         d = len(cfg.parameters)
         assert cfg.stop.max_real is not None and cfg.stop.max_real <= (25 if d == 2 else 30)
+
+
+def test_config_kernels_are_the_optimizers_kernels() -> None:
+    """The config's kernel names (kept apart so that parsing a config does not import mfgait.bo) are bo's."""
+    from mfgait.bo.kernels import KERNELS as BO_KERNELS
+    from mfgait.experiment.config import KERNELS
+
+    assert KERNELS == BO_KERNELS
