@@ -91,21 +91,6 @@ def _third_derivative(gp: FallGP) -> np.ndarray:
     return -n * s * (1.0 - s) * (1.0 - 2.0 * s)
 
 
-def _kernel_factor(gp: FallGP, r2: np.ndarray, K: np.ndarray) -> np.ndarray:
-    """``F`` with ``dK / d log l_j = F o D_j``, ``D_j = (x_j - x'_j)^2 / l_j^2``: ``F = K`` for the SE kernel
-    (4.14), ``K / (1 + r2 / (2 alpha))`` for the RQ kernel (4.15), ``K 5/3 (1 + s) / (1 + s + s^2 / 3)`` with
-    ``s = sqrt(5 r2)`` for Matern-5/2 (R&W 4.17) (both parts share the lengthscales)."""
-    kind = gp.spec.kernel.lower()
-    if kind == "se":
-        return K
-    if kind == "matern52":
-        s = np.sqrt(5.0 * r2)
-        return K * (5.0 / 3.0) * (1.0 + s) / (1.0 + s + s * s / 3.0)
-    if kind == "rq":
-        return K / (1.0 + r2 / (2.0 * gp.spec.alpha))
-    raise ValueError(f"fall fit: no lengthscale gradient for kernel {gp.spec.kernel!r}")
-
-
 def log_marginal_and_grad(gp: FallGP) -> tuple[float, np.ndarray]:
     """The fitted ``gp``'s Laplace log marginal (R&W 3.32) and its gradient in its log lengthscales (R&W
     Alg. 5.1, lines 5-11; the prior mean is a constant, so ``f - m = K grad log p`` at the mode)."""
@@ -118,7 +103,8 @@ def log_marginal_and_grad(gp: FallGP) -> tuple[float, np.ndarray]:
     ls = gp.kernel.kernel_sim.lengthscales
     Xs = X / ls
     diff2 = (Xs[:, None, :] - Xs[None, :, :]) ** 2  # (m, m, d): D_j
-    F = _kernel_factor(gp, diff2.sum(-1), K)
+    # dK / d log l_j = F o D_j, D_j = (x_j - x'_j)^2 / l_j^2 (both parts share the profile and lengthscales)
+    F = gp.kernel.kernel_sim.lengthscale_factor(K, diff2.sum(-1))
     sW, L, a = gp.sW, gp.L, gp.grad  # at the mode a = K^-1 (f - m) = grad log p
     # R = W^1/2 B^-1 W^1/2; C = L^-1 W^1/2 K; s2 = d log q / d f_hat = -1/2 diag(K - C^T C) dW/df, with
     # dW/df = -d3 log p

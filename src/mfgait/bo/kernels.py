@@ -68,6 +68,11 @@ class StationaryKernel:
         """Whether ``other.profile`` is this kernel's (same class and shape parameters; std may differ)."""
         return type(other) is type(self)
 
+    def lengthscale_factor(self, K: np.ndarray, r2: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
+        """``K o (-2 P'(r2) / P(r2))`` for a covariance ``K`` of this profile at distances ``r2``: then
+        ``dK / d log l_j = lengthscale_factor(K, r2) o (x_j - x'_j)^2 / l_j^2``."""
+        raise NotImplementedError
+
     def __call__(self, A: np.ndarray, B: np.ndarray | None = None) -> np.ndarray:
         """Covariance matrix k(A, B) of shape (n_a, n_b)."""
         B = A if B is None else B
@@ -85,6 +90,9 @@ class SE(StationaryKernel):
     def profile(self, r2: np.ndarray) -> np.ndarray:
         return np.exp(-0.5 * r2)
 
+    def lengthscale_factor(self, K: np.ndarray, r2: np.ndarray) -> np.ndarray:
+        return K
+
 
 @dataclass
 class Matern52(StationaryKernel):
@@ -93,6 +101,10 @@ class Matern52(StationaryKernel):
     def profile(self, r2: np.ndarray) -> np.ndarray:
         s = np.sqrt(5.0 * r2)
         return (1.0 + s + s * s / 3.0) * np.exp(-s)
+
+    def lengthscale_factor(self, K: np.ndarray, r2: np.ndarray) -> np.ndarray:
+        s = np.sqrt(5.0 * r2)
+        return K * (5.0 / 3.0) * (1.0 + s) / (1.0 + s + s * s / 3.0)
 
 
 @dataclass
@@ -112,6 +124,9 @@ class RQ(StationaryKernel):
 
     def same_profile(self, other: StationaryKernel) -> bool:
         return type(other) is type(self) and other.alpha == self.alpha
+
+    def lengthscale_factor(self, K: np.ndarray, r2: np.ndarray) -> np.ndarray:
+        return K / (1.0 + r2 / (2.0 * self.alpha))
 
 
 def make_kernel(name: str, lengthscales: np.ndarray, std: float, alpha: float = 0.25) -> StationaryKernel:
