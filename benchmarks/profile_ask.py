@@ -20,9 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mfgait.bench.speed import _fall_outcome
-from mfgait.bo import ModelSpec
-from mfgait.study import Study
+from mfgait.bench.speed import fitted_study
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -33,24 +31,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cprofile", type=int, default=0, metavar="K")
     args = ap.parse_args(argv)
     d, n = args.d, args.n
-    names = [f"x{j}" for j in range(d)]
     prof = cProfile.Profile() if args.cprofile else None
     rows = []
     with tempfile.TemporaryDirectory(prefix="mfgait-profile-") as tmp:
-        st = Study.create(Path(tmp) / "s.db", {x: (0.0, 1.0) for x in names}, {"sim": 1.0, "real": 3.0},
-                          method="mfes", model=ModelSpec(), seed=0,
-                          options={"falls": "constraint", "transform": "log", "n_representers": 50})
-        X = np.random.default_rng([0, d, n]).random((n, d))
-        for i in range(n):
-            src = "real" if i % 2 else "sim"
-            v, attrs = _fall_outcome(X[i], src)
-            st.add_trial(dict(zip(names, X[i].tolist(), strict=True)), src, v, user_attrs=attrs)
-
-        def tell(t) -> None:
-            v, attrs = _fall_outcome(np.asarray(t.x), t.source)
-            st.tell(t, v, user_attrs=attrs)
-
-        tell(st.ask())  # the cold fit, as in the benchmark
+        st, tell = fitted_study(Path(tmp) / "s.db", d, n, "mfes",
+                                {"falls": "constraint", "transform": "log", "n_representers": 50}, falls=True)
         for _ in range(args.repeats):
             t0 = time.perf_counter()
             if prof is not None:

@@ -22,9 +22,9 @@ from __future__ import annotations
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TextIO
+from typing import Any, TextIO
 
 import numpy as np
 
@@ -81,6 +81,33 @@ def _fall_outcome(x: np.ndarray, source: str) -> tuple[float, dict]:
     return value, ({"fell": fell} if source == "real" else {"falls": 3 if fell else 0, "n_runs": 3})
 
 
+def fitted_study(path: Path, d: int, n: int, method: str, options: dict, seed: int = 0,
+                 falls: bool = False) -> tuple[Study, Callable[[Any], None]]:
+    """The study of :func:`time_ask_fit` at ``path``: the default fitted model, ``n`` trials at seeded uniform
+    points in [0, 1]^d (odd ones real), with fall outcomes if ``falls``, and one ask already told (the cold
+    fit; from there on every fit is warm-started). Returns the study and ``tell(trial)``, which tells a
+    trial its outcome."""
+    names = [f"x{j}" for j in range(d)]
+    study = Study.create(path, {x: (0.0, 1.0) for x in names}, {"sim": 1.0, "real": 3.0},
+                         method=method, model=ModelSpec(), seed=seed, options=options)
+    X = np.random.default_rng([seed, d, n]).random((n, d))
+
+    def outcome(x: np.ndarray, src: str) -> tuple[float, dict]:
+        return _fall_outcome(x, src) if falls else (float(smooth_function(x, src)[0]), {})
+
+    for i in range(n):
+        src = "real" if i % 2 else "sim"
+        v, attrs = outcome(X[i], src)
+        study.add_trial(dict(zip(names, X[i].tolist(), strict=True)), src, v, user_attrs=attrs)
+
+    def tell(trial: Any) -> None:
+        v, attrs = outcome(np.asarray(trial.x), trial.source)
+        study.tell(trial, v, user_attrs=attrs)
+
+    tell(study.ask())
+    return study, tell
+
+
 def time_ask_fit(d: int, n: int, method: str = "mfes", repeats: int = 5, options: dict | None = None,
                  seed: int = 0, workdir: Path | None = None, falls: bool = False) -> dict:
     """Median seconds per ask() with the default fitted model (module docstring), n observations, d dims.
@@ -91,29 +118,11 @@ def time_ask_fit(d: int, n: int, method: str = "mfes", repeats: int = 5, options
 
     from mfgait.bo import cost_transform, hyperfit
 
-    names = [f"x{j}" for j in range(d)]
     opts = dict(options or {})
     if falls:
         opts.update(falls="constraint", transform="log")
     with tempfile.TemporaryDirectory(prefix="mfgait-speed-", dir=workdir) as tmp:
-        study = Study.create(Path(tmp) / "speed-fit.db", {x: (0.0, 1.0) for x in names}, {"sim": 1.0, "real": 3.0},
-                             method=method, model=ModelSpec(), seed=seed, options=opts)
-        rng = np.random.default_rng([seed, d, n])
-        X = rng.random((n, d))
-
-        def outcome(x: np.ndarray, src: str) -> tuple[float, dict]:
-            return _fall_outcome(x, src) if falls else (float(smooth_function(x, src)[0]), {})
-
-        for i in range(n):
-            src = "real" if i % 2 else "sim"
-            v, attrs = outcome(X[i], src)
-            study.add_trial(dict(zip(names, X[i].tolist(), strict=True)), src, v, user_attrs=attrs)
-
-        def tell(trial) -> None:
-            v, attrs = outcome(np.asarray(trial.x), trial.source)
-            study.tell(trial, v, user_attrs=attrs)
-
-        tell(study.ask())  # the cold fit; from here on every fit is warm-started
+        study, tell = fitted_study(Path(tmp) / "speed-fit.db", d, n, method, opts, seed, falls)
         total, prop, fit, share, hyper = [], [], [], [], []
         bounds = np.array([[0.0, 1.0]] * d)
         transform = str(opts.get("transform", "identity"))
