@@ -24,9 +24,11 @@ from pathlib import Path
 
 import numpy as np
 
+from mfgait.bo import hyperfit
+
 PROBLEMS = ("forrester", "currin", "gp-prior-1d", "branin", "gp-prior-2d", "park", "hartmann3")
 _CONSTANTS = {"err": "STD_ERR_FRAC", "ls": "LS_FRAC", "noise": "NOISE_FRAC"}
-_DEFAULTS: dict[str, dict[str, float]] = {}  # the module's values, read before the first change
+_DEFAULTS = {name: float(getattr(hyperfit, name)) for name in _CONSTANTS.values()}  # read before any change
 
 
 def parse_variant(text: str) -> dict[str, str]:
@@ -48,12 +50,11 @@ def _task(args: tuple[str, str, int, str]) -> dict:
 
     from mfgait.bench.problems import load_problem
     from mfgait.bench.runner import run_one, value_at_budget
-    from mfgait.bo import ModelSpec, hyperfit
+    from mfgait.bo import ModelSpec
 
     items = parse_variant(variant)
-    defaults = _DEFAULTS.setdefault("values", {name: getattr(hyperfit, name) for name in _CONSTANTS.values()})
     for key, name in _CONSTANTS.items():  # a pool worker runs tasks of several variants: reset every constant
-        setattr(hyperfit, name, float(items[key]) if key in items else defaults[name])
+        setattr(hyperfit, name, float(items[key]) if key in items else _DEFAULTS[name])
     problem = load_problem(problem_name)
     spec = ModelSpec(kernel=items.get("kernel", "rq"))
     path = Path(workdir) / f"{variant}-{problem_name}-{seed}.db".replace("=", "_").replace("@", "_")
