@@ -25,6 +25,10 @@ boundary. So:
   simulation; a real-only method falls back to its least risky candidate and says so in ``info``;
 - the recommendation is the minimizer of the real posterior mean over ``P_real(fall) <= p_fall_recommend``.
 
+With fitted classifier lengthscales and their guard (``FallSpec(fit=True, guard_z=z)``,
+:mod:`mfgait.bo.fall_fit`), every ``P(fall)`` above is the larger of the fitted and the guard classifier's:
+a point must be safe under the lengthscales the data leave plausible, not only under the MAP ones.
+
 Robustness probes (``[sim] probes``): simulated runs under a disturbance, whose falls say which gains are
 fragile although they walk in the learning protocol. They get a classifier of their own (the same
 :class:`FallGP`, on the probe outcomes, all simulation) rather than entering the fall counts: folded into
