@@ -1,8 +1,7 @@
 """The fall classifier's lengthscale fit (mfgait.bo.fall_fit) against independent references: scikit-learn's
 Laplace GPC (logit link, Bernoulli labels, one source, zero prior mean: its log marginal likelihood, its
 gradient and its optimized lengthscale), central finite differences of the Laplace log marginal (probit,
-binomial counts, both sources, SE and RQ), and the prior-mean safety argument; the guard's hyperposterior
-stds against quadrature of the log posterior; plus the config switch."""
+binomial counts, both sources, SE and RQ), and the prior-mean safety argument; plus the config switch."""
 
 from __future__ import annotations
 
@@ -11,7 +10,7 @@ import pytest
 from scipy.special import ndtr
 
 from mfgait.bo import ModelSpec, propose
-from mfgait.bo.fall_fit import _NegObjective, fit_lengthscales, hyper_log_std, log_marginal_and_grad, prior_bounds
+from mfgait.bo.fall_fit import fit_lengthscales, log_marginal_and_grad, prior_bounds
 from mfgait.bo.fall_model import FallData, FallGP, FallSpec, fit_fall_model
 
 
@@ -192,10 +191,7 @@ def test_config_key_reaches_the_study_options(tmp_path):
         return parse_config(data, tmp_path / "toy.toml")
 
     assert "fall_model" not in study_options(cfg(), "mfes")  # off: the options a study always had
-    assert study_options(cfg(fit_fall_model=True), "mfes")["fall_model"] == {"fit": True, "guard_z": 1.645}
-    assert study_options(cfg(fit_fall_model=True, fall_fit_guard=0.0), "mfes")["fall_model"] == {"fit": True}
-    with pytest.raises(ConfigError, match=r"\[safety\] fall_fit_guard.*>= 0"):
-        cfg(fit_fall_model=True, fall_fit_guard=-1.0)
+    assert study_options(cfg(fit_fall_model=True), "mfes")["fall_model"] == {"fit": True}
     with pytest.raises(ConfigError, match=r"\[safety\] fit_fall_model") as e:
         cfg(fit_fall_model="on")
     assert "toy.toml" in str(e.value)
@@ -265,107 +261,3 @@ def test_toy_study_with_the_fit_never_drops_the_robot(tmp_path):
             assert r["p_fall"] <= 0.05 and r["mean"] > 0
     assert summary.real_falls == 0
     s.close()
-
-
-def _prior_draw_1d(seed=11, m=250, true=0.15):
-    rng = np.random.default_rng(seed)
-    X = rng.random((m, 1))
-    spec = FallSpec(mean_sim=0.0, std_sim=2.0)
-    K = FallGP(spec, np.array([true])).kernel(X, np.zeros(m), X, np.zeros(m)) + 1e-9 * np.eye(m)
-    g = np.linalg.cholesky(K) @ rng.standard_normal(m)
-    n = np.full(m, 3)
-    return spec, FallData(X, np.zeros(m), rng.binomial(n, ndtr(g)), n)
-
-
-@pytest.mark.parametrize("seed", [11, 13])
-def test_hyperposterior_std_matches_quadrature(seed):
-    """The guard's std of log l (Laplace: the curvature at the MAP point by forward differences of the
-    analytic gradient) against the normalized posterior exp(log q + log prior) over log l by quadrature on a
-    grid: the curvature against a central second difference of the objective's value (1%), the std within
-    20% (a lengthscale posterior is somewhat skewed), and the guard's point, the lower end of the one-sided
-    95% interval t_MAP - 1.645 sd, within a quarter std of the quadrature's 5% quantile."""
-    spec, data = _prior_draw_1d(seed)
-    centre = np.array([0.3])
-    fit = fit_lengthscales(data, spec, centre, lower=0.01, upper=2.0)
-    negobj = _NegObjective(data, spec, centre, 1.0)
-    t0 = np.log(fit.lengthscales)
-    sd = hyper_log_std(negobj, t0, 1.0)[0]
-    assert 0.02 < sd < 0.5  # informative data: much narrower than the prior's 1
-    h = 1e-2
-    f = [negobj(t0 + d)[0] for d in (-h, 0.0, h)]
-    assert 1.0 / sd**2 == pytest.approx((f[0] - 2 * f[1] + f[2]) / h**2, rel=0.01)
-    grid = t0[0] + np.linspace(-8 * sd, 8 * sd, 321)
-    logp = -np.array([negobj(np.array([t]))[0] for t in grid])
-    w = np.exp(logp - logp.max())
-    w /= np.trapezoid(w, grid)
-    mean = np.trapezoid(w * grid, grid)
-    sd_quad = np.sqrt(np.trapezoid(w * (grid - mean) ** 2, grid))
-    q05 = np.interp(0.05, np.cumsum(w) * (grid[1] - grid[0]), grid)
-    assert sd == pytest.approx(sd_quad, rel=0.2)
-    assert abs((t0[0] - 1.645 * sd) - q05) < 0.25 * sd_quad
-
-
-def test_hyperposterior_std_is_the_prior_without_data_and_capped_by_it():
-    spec = FallSpec()
-    negobj = _NegObjective(FallData.empty(2), spec, np.array([0.2, 0.3]), 1.0)
-    np.testing.assert_array_equal(hyper_log_std(negobj, np.log([0.2, 0.3]), 1.0), [1.0, 1.0])
-    X, fell, falls = _toy_falls(m=6)  # a few data: the posterior is nearly the prior, never wider
-    sd = fit_lengthscales(falls, FallSpec(fit=True, guard_z=1.645), np.array([0.1, 0.1])).log_std
-    assert np.all(sd <= 1.0) and np.all(sd > 0.5)
-
-
-def _cliff(m_safe):
-    """Fall-free simulated batches on [0, 0.45], two batches that all fell at 0.7 and 0.8 (1-D box [0, 1])."""
-    x = np.concatenate([np.linspace(0.0, 0.45, m_safe), [0.7, 0.8]])[:, None]
-    k = np.concatenate([np.zeros(m_safe), [3, 3]])
-    return FallData(x, np.zeros(x.shape[0]), k, np.full(x.shape[0], 3))
-
-
-def test_guard_bounds_the_fitted_fall_probability_from_above():
-    """With the guard, Safety's P_real(fall) is the larger of the fitted and the guard classifier's; the guard's
-    lengthscales are z hyperposterior stds shorter (within the bounds); what it certifies is a subset of what
-    the fit alone certifies, and a strict one next to the safe data. Fewer safe data leave the lengthscales more
-    uncertain: a wider std and a much smaller guarded safe set."""
-    from mfgait.bo.safety import Safety
-
-    data = _cliff(30)
-    centre, widths = np.array([0.1]), np.array([1.0])
-    plain = fit_fall_model(data, centre, FallSpec(fit=True), widths)
-    guarded = fit_fall_model(data, centre, FallSpec(fit=True, guard_z=1.645), widths)
-    assert plain.guard_gp is None and guarded.guard_gp is not None
-    fit = guarded.fall_fit
-    np.testing.assert_allclose(fit.lengthscales, plain.fall_fit.lengthscales)
-    np.testing.assert_allclose(fit.guard, np.clip(fit.lengthscales * np.exp(-1.645 * fit.log_std), fit.lower,
-                                                  fit.upper))
-    assert np.all(fit.guard < fit.lengthscales)
-    grid = np.linspace(0.0, 1.0, 401)[:, None]
-    p_fit, p_guard = guarded.p_fall(grid, 1.0), guarded.guard_gp.p_fall(grid, 1.0)
-    safety = Safety(guarded)
-    np.testing.assert_array_equal(safety.p_fall(grid), np.maximum(p_fit, p_guard))
-    ok_fit, ok_guard = p_fit <= 0.05, safety.real_allowed(grid)
-    assert ok_guard.any() and np.all(ok_fit[ok_guard]) and ok_fit.sum() > ok_guard.sum()
-    assert "guard" in fit.info() and "guard" not in plain.fall_fit.info()
-    sparse = fit_fall_model(_cliff(14), centre, FallSpec(fit=True, guard_z=1.645), widths)
-    assert np.all(sparse.fall_fit.log_std > fit.log_std)
-    ok_sparse = Safety(sparse).real_allowed(grid)
-    assert ok_sparse.sum() < 0.5 * (sparse.p_fall(grid, 1.0) <= 0.05).sum()
-
-
-def test_guard_option_is_validated_and_stored_by_propose():
-    for bad in (-1.0, "1", True, float("nan")):
-        with pytest.raises(ValueError, match="guard_z must be a number >= 0"):
-            FallSpec.from_options({"fall_model": {"fit": True, "guard_z": bad}})
-    X, fell, falls = _toy_falls()
-    bounds = np.array([[0.0, 1.0], [0.0, 1.0]])
-    y = 0.1 + (X[~fell, 0] - 0.4) ** 2 + 0.1 * X[~fell, 1]
-    d = np.zeros(int((~fell).sum()), int)
-    spec = ModelSpec(lengthscales=[0.1, 0.1], std_sim=1.0, std_err=0.5, noise_sim=0.01, noise_real=0.02, fit=False)
-    opts = {"transform": "log", "n_candidates": 64, "n_representers": 16, "n_local": 1, "n_w": 8,
-            "fall_model": {"fit": True, "guard_z": 1.645}}
-    res = propose("mfes", bounds, {"sim": 1, "real": 3}, spec, X[~fell], d, y, np.random.default_rng(1), opts,
-                  falls=falls)
-    fit = res.info["fall_model"]["fit"]
-    assert len(fit["guard"]) == 2 and len(fit["log_std"]) == 2
-    a = FallGP(FallSpec(lengthscales=fit["lengthscales"]), np.zeros(2)).fit(falls).p_fall(res.x[None], 1.0)[0]
-    b = FallGP(FallSpec(lengthscales=fit["guard"]), np.zeros(2)).fit(falls).p_fall(res.x[None], 1.0)[0]
-    assert res.info["p_fall"] == pytest.approx(max(a, b), rel=1e-9)

@@ -25,22 +25,6 @@ starts from the centre (no stored state), so a proposal stays a function of (his
 the study's views, which rebuild the models from the stored history and ``fitted_spec``, reproduce its
 ``p_fall``.
 
-Guard against a too-long fit (``FallSpec(guard_z=z)``, z > 0; the config's ``[safety] fall_fit_guard``). A MAP
-point ignores how uncertain the lengthscales are, and a lengthscale that is too long carries the safety seen
-on one side of a sharp fall boundary across it (docs/RESULTS.md (J): under a push, 5 real falls in 85 real
-trials). Berkenkamp, Schoellig & Krause ("No-regret Bayesian optimization with unknown hyperparameters",
-JMLR 2019) make the same point for safe BO and shrink the lengthscales; here the shrinkage comes from the
-data: the Laplace approximation of the hyperposterior in ``t = log l`` around the MAP point (its Hessian
-``H`` by forward differences of the analytic gradient, :func:`hyper_log_std`), marginal stds
-``sigma_j = sqrt((H^-1)_jj)`` (never wider than the prior's ``s``; the prior's alone when ``H`` is not
-positive definite), and the *guard* lengthscales ``l_MAP exp(-z sigma)`` in the bounds, the lower end of a
-one-sided credible interval (z = 1.645: 95%). :class:`mfgait.bo.safety.Safety` takes the larger of the two
-classifiers' P_real(fall): a shorter lengthscale lets the evidence of nearby safe trials fade towards the
-prior 0.16, so a point is certified only if it is certified under every lengthscale the data leave
-plausible. Sparse data give wide stds and a cautious guard; many data (the 4-D gait, where the fit
-certifies points that the cost model's lengthscales never do) give narrow stds and a guard close to the
-fit.
-
 Fixed, not fitted: the prior means (``mean_sim = -1.5``: an unexplored point must never look safe), the
 signal stds. Whatever the lengthscales, a real point far from all data keeps the prior fall probability
 ``Phi(mean_sim / sqrt(1 + std_sim^2 + std_err^2))`` (0.16 with the default spec), because the lengthscales
@@ -75,16 +59,11 @@ class FallFit:
     objective_centre: float
     evaluations: int
     success: bool
-    log_std: np.ndarray | None = None  # the hyperposterior's marginal stds of log l (guard only)
-    guard: np.ndarray | None = None  # the guard lengthscales l exp(-z log_std) in the bounds (guard only)
 
     def info(self) -> dict:
-        out = {"lengthscales": self.lengthscales.tolist(), "centre": self.centre.tolist(),
-               "objective": self.objective, "objective_centre": self.objective_centre,
-               "evaluations": self.evaluations, "success": self.success}
-        if self.guard is not None:
-            out.update(guard=self.guard.tolist(), log_std=self.log_std.tolist())
-        return out
+        return {"lengthscales": self.lengthscales.tolist(), "centre": self.centre.tolist(),
+                "objective": self.objective, "objective_centre": self.objective_centre,
+                "evaluations": self.evaluations, "success": self.success}
 
 
 def prior_bounds(centre: np.ndarray, widths: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
@@ -149,80 +128,32 @@ def fit_lengthscales(data: FallData, spec: FallSpec, centre: np.ndarray, widths:
 
     ``centre``: the prior's centre and the start (the cost model's lengthscales); ``widths``: the box
     widths (cap of the upper bound, module docstring); ``prior_std`` None: a flat prior (type-II maximum
-    likelihood) on the bounds; ``lower``/``upper`` replace the default bounds. With ``spec.guard_z > 0`` the
-    result also holds the hyperposterior's stds and the guard lengthscales (module docstring)."""
+    likelihood) on the bounds; ``lower``/``upper`` replace the default bounds."""
     c = np.asarray(centre, dtype=float).reshape(-1)
     lo, hi = prior_bounds(c, widths)
     lo = lo if lower is None else np.broadcast_to(np.asarray(lower, dtype=float), c.shape)
     hi = hi if upper is None else np.broadcast_to(np.asarray(upper, dtype=float), c.shape)
     if np.any(lo <= 0) or np.any(hi < lo):
         raise ValueError(f"fall fit: bad lengthscale bounds {lo.tolist()} .. {hi.tolist()}")
-    negobj = _NegObjective(data, spec, c, prior_std)
+    base = replace(spec, fit=False, lengthscales=None)
+    state = {"n": 0}
+
+    def negobj(t: np.ndarray) -> tuple[float, np.ndarray]:
+        ls = np.exp(t)
+        gp = FallGP(base, ls).fit(data)
+        state["n"] += 1
+        lml, g = log_marginal_and_grad(gp)
+        if prior_std is not None:
+            z = (t - np.log(c)) / prior_std
+            lml -= 0.5 * float(z @ z)
+            g = g - z / prior_std
+        return -lml, -g
+
     t0 = np.clip(np.log(c), np.log(lo), np.log(hi))
     f_centre = -negobj(t0)[0]
     if len(data) == 0:
-        fit = FallFit(np.clip(c, lo, hi), c, lo, hi, f_centre, f_centre, negobj.n, True)
-    else:
-        res = minimize(negobj, t0, jac=True, method="L-BFGS-B",
-                       bounds=list(zip(np.log(lo), np.log(hi), strict=True)),
-                       options={"maxiter": 100, "ftol": 1e-9, "gtol": 1e-6})
-        t, val = (res.x, -float(res.fun)) if -float(res.fun) >= f_centre else (t0, f_centre)
-        fit = FallFit(np.exp(t), c, lo, hi, val, f_centre, negobj.n, bool(res.success))
-    z = float(spec.guard_z)
-    if z > 0.0:
-        fit.log_std = hyper_log_std(negobj, np.log(fit.lengthscales), prior_std)
-        fit.guard = np.clip(fit.lengthscales * np.exp(-z * fit.log_std), lo, hi)
-        fit.evaluations = negobj.n
-    return fit
-
-
-class _NegObjective:
-    """``-(log q(y | X, l) + log prior(l))`` and its gradient in ``t = log l`` (module docstring); counts its
-    evaluations in ``n``."""
-
-    def __init__(self, data: FallData, spec: FallSpec, centre: np.ndarray, prior_std: float | None) -> None:
-        self.data, self.centre, self.prior_std = data, np.log(centre), prior_std
-        self.base = replace(spec, fit=False, lengthscales=None, guard_z=0.0)
-        self.n = 0
-
-    def __call__(self, t: np.ndarray) -> tuple[float, np.ndarray]:
-        gp = FallGP(self.base, np.exp(t)).fit(self.data)
-        self.n += 1
-        lml, g = log_marginal_and_grad(gp)
-        if self.prior_std is not None:
-            z = (t - self.centre) / self.prior_std
-            lml -= 0.5 * float(z @ z)
-            g = g - z / self.prior_std
-        return -lml, -g
-
-
-HESSIAN_STEP = 1e-3  # log units: forward differences of the analytic gradient
-
-
-def hyper_log_std(negobj: _NegObjective, t: np.ndarray, prior_std: float | None) -> np.ndarray:
-    """Marginal stds of ``log l`` under the Laplace approximation of the lengthscales' posterior at ``t``.
-
-    ``H_ij = (g_i(t + h e_j) - g_i(t)) / h`` symmetrized (``g`` the gradient of the negative log posterior,
-    ``d`` extra evaluations), ``sigma = sqrt(diag(H^-1))``, capped at the prior's std ``s``: the posterior
-    is never taken as wider than the prior; if ``H`` is not positive definite (a saddle or a flat direction of
-    the Laplace objective), the prior's ``s`` for every dimension. No data: ``s``. ``prior_std``
-    None (a flat prior): no cap, and an indefinite ``H`` gives infinite stds."""
-    t = np.asarray(t, dtype=float)
-    d = t.size
-    cap = np.inf if prior_std is None else float(prior_std)
-    if len(negobj.data) == 0:
-        return np.full(d, cap)
-    g0 = negobj(t)[1]
-    H = np.empty((d, d))
-    for j in range(d):
-        e = np.zeros(d)
-        e[j] = HESSIAN_STEP
-        H[:, j] = (negobj(t + e)[1] - g0) / HESSIAN_STEP
-    H = 0.5 * (H + H.T)
-    try:
-        L = np.linalg.cholesky(H)
-    except np.linalg.LinAlgError:
-        return np.full(d, cap)
-    Linv = solve_triangular(L, np.eye(d), lower=True)
-    var = np.einsum("ij,ij->j", Linv, Linv)  # diag(H^-1) = column norms of L^-1
-    return np.minimum(np.sqrt(var), cap)
+        return FallFit(np.clip(c, lo, hi), c, lo, hi, f_centre, f_centre, state["n"], True)
+    res = minimize(negobj, t0, jac=True, method="L-BFGS-B", bounds=list(zip(np.log(lo), np.log(hi), strict=True)),
+                   options={"maxiter": 100, "ftol": 1e-9, "gtol": 1e-6})
+    t, val = (res.x, -float(res.fun)) if -float(res.fun) >= f_centre else (t0, f_centre)
+    return FallFit(np.exp(t), c, lo, hi, val, f_centre, state["n"], bool(res.success))

@@ -96,9 +96,7 @@ class FallData:
 class FallSpec:
     """Hyperparameters of :class:`FallGP` (reasons in the module docstring). ``lengthscales=None``: the
     caller's (the cost model's) lengthscales. ``fit=True``: :func:`fit_fall_model` fits the ARD
-    lengthscales by type-II MAP around the caller's (:mod:`mfgait.bo.fall_fit`); the means and stds stay.
-    ``guard_z > 0`` (with ``fit``): also a guard classifier at lengthscales ``z`` hyperposterior stds shorter,
-    whose P(fall) bounds the fitted one's from above (:class:`mfgait.bo.safety.Safety`)."""
+    lengthscales by type-II MAP around the caller's (:mod:`mfgait.bo.fall_fit`); the means and stds stay."""
 
     mean_sim: float = -1.5
     mean_err: float = 0.0
@@ -109,7 +107,6 @@ class FallSpec:
     link: str = "probit"
     lengthscales: list[float] | None = None
     fit: bool = False
-    guard_z: float = 0.0  # with fit: a second classifier at the guard lengthscales (mfgait.bo.fall_fit)
 
     @classmethod
     def from_options(cls, options: dict | None) -> FallSpec:
@@ -121,9 +118,6 @@ class FallSpec:
             raise ValueError(f"unknown fall_model option(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
         if not isinstance(d.get("fit", False), bool):
             raise ValueError(f"fall_model option fit must be true or false, got {d['fit']!r}")
-        z = d.get("guard_z", 0.0)
-        if isinstance(z, bool) or not isinstance(z, (int, float)) or not np.isfinite(z) or z < 0:
-            raise ValueError(f"fall_model option guard_z must be a number >= 0, got {z!r}")
         return cls(**d)
 
     def to_dict(self) -> dict:
@@ -163,7 +157,6 @@ class FallGP:
         self.tol = float(tol)
         self.max_iter = int(max_iter)
         self.fall_fit = None  # set by fit_fall_model with FallSpec(fit=True): the lengthscale fit (bo.fall_fit)
-        self.guard_gp: FallGP | None = None  # set by fit_fall_model with FallSpec(fit=True, guard_z > 0)
         self.fit(FallData.empty(self.dim))
 
     def prior_mean(self, delta: np.ndarray) -> np.ndarray:
@@ -273,8 +266,7 @@ def fit_fall_model(data: FallData, lengthscales: np.ndarray, spec: FallSpec | No
 
     With ``spec.fit`` (and no fixed ``spec.lengthscales``) its lengthscales are the type-II MAP fit of
     :func:`mfgait.bo.fall_fit.fit_lengthscales` centred on ``lengthscales`` (``widths``: the box widths, the
-    cap of the fit's bounds); the result's ``fall_fit`` is that fit (None without it), and with
-    ``spec.guard_z > 0`` its ``guard_gp`` is the classifier at the fit's guard lengthscales."""
+    cap of the fit's bounds); the result's ``fall_fit`` is that fit (None without it)."""
     spec = spec or FallSpec()
     ls = np.asarray(lengthscales, dtype=float)
     fit = None
@@ -285,6 +277,4 @@ def fit_fall_model(data: FallData, lengthscales: np.ndarray, spec: FallSpec | No
         ls = fit.lengthscales
     gp = FallGP(spec, ls).fit(data)
     gp.fall_fit = fit
-    if fit is not None and fit.guard is not None:
-        gp.guard_gp = FallGP(spec, fit.guard).fit(data)
     return gp

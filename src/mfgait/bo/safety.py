@@ -25,10 +25,6 @@ boundary. So:
   simulation; a real-only method falls back to its least risky candidate and says so in ``info``;
 - the recommendation is the minimizer of the real posterior mean over ``P_real(fall) <= p_fall_recommend``.
 
-With fitted classifier lengthscales and their guard (``FallSpec(fit=True, guard_z=z)``,
-:mod:`mfgait.bo.fall_fit`), every ``P(fall)`` above is the larger of the fitted and the guard classifier's:
-a point must be safe under the lengthscales the data leave plausible, not only under the MAP ones.
-
 Robustness probes (``[sim] probes``): simulated runs under a disturbance, whose falls say which gains are
 fragile although they walk in the learning protocol. They get a classifier of their own (the same
 :class:`FallGP`, on the probe outcomes, all simulation) rather than entering the fall counts: folded into
@@ -49,13 +45,6 @@ import numpy as np
 from mfgait.bo.entropy_search import sample_representers
 from mfgait.bo.fall_model import FallGP
 from mfgait.bo.gp import MultiFidelityGP
-
-
-def _guarded(gp: FallGP, P: np.ndarray, delta: float) -> np.ndarray:
-    """``gp``'s P(fall), bounded from below by its guard classifier's where it has one."""
-    p = gp.p_fall(P, delta)
-    guard = getattr(gp, "guard_gp", None)
-    return p if guard is None else np.maximum(p, guard.p_fall(P, delta))
 
 
 class NoSafety:
@@ -105,14 +94,13 @@ class Safety(NoSafety):
         self.p_probe_fall = float(p_probe_fall)
 
     def p_fall(self, P: np.ndarray) -> np.ndarray:
-        """Predicted real fall probability at each row of P (with a fitted classifier's guard, the larger of
-        the fitted and the guard classifier's: :mod:`mfgait.bo.fall_fit`)."""
-        return _guarded(self.fall_gp, np.atleast_2d(P), 1.0)
+        """Predicted real fall probability at each row of P."""
+        return self.fall_gp.p_fall(np.atleast_2d(P), 1.0)
 
     def p_probe(self, P: np.ndarray) -> np.ndarray | None:
         """Predicted fall probability of a robustness probe (a disturbed simulation) at each row of P, or None
         without probe data."""
-        return None if self.probe_gp is None else _guarded(self.probe_gp, np.atleast_2d(P), 0.0)
+        return None if self.probe_gp is None else self.probe_gp.p_fall(np.atleast_2d(P), 0.0)
 
     def _robust(self, P: np.ndarray, threshold: float) -> np.ndarray:
         pp = self.p_probe(P)

@@ -136,7 +136,6 @@ class SafetyConfig:
     p_fall_recommend: float = 0.05
     p_probe_fall: float = 0.1
     fit_fall_model: bool = False  # type-II MAP fit of the fall classifier's lengthscales (mfgait.bo.fall_fit)
-    fall_fit_guard: float = 1.645  # with the fit: the guard's z (hyperposterior stds; 0 = no guard)
 
 
 @dataclass
@@ -656,8 +655,7 @@ def parse_config(data: dict, path: str | Path = "<config>") -> ExperimentConfig:
     safety = SafetyConfig(p_fall_real=sf.number("p_fall_real", 0.05, positive=True),
                           p_fall_recommend=sf.number("p_fall_recommend", 0.05, positive=True),
                           p_probe_fall=sf.number("p_probe_fall", 0.1, positive=True),
-                          fit_fall_model=sf.boolean("fit_fall_model", False),
-                          fall_fit_guard=sf.number("fall_fit_guard", 1.645, nonneg=True))
+                          fit_fall_model=sf.boolean("fit_fall_model", False))
     for key in ("p_fall_real", "p_fall_recommend", "p_probe_fall"):
         if getattr(safety, key) > 1.0:
             raise sf.error(key, getattr(safety, key), "a probability must be in (0, 1]")

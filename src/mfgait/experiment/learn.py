@@ -107,8 +107,6 @@ def study_options(cfg: ExperimentConfig, method: str) -> dict[str, Any]:
             opts["p_probe_fall"] = cfg.safety.p_probe_fall
         if cfg.safety.fit_fall_model:  # only when set: a study without it keeps the options it always had
             opts["fall_model"] = {"fit": True}
-            if cfg.safety.fall_fit_guard > 0.0:
-                opts["fall_model"]["guard_z"] = cfg.safety.fall_fit_guard
     if method == "random":
         opts["rho"] = 0.125
     return opts
