@@ -187,3 +187,28 @@ def test_operator_console_shows_predicted_cost_and_fall_probability_before_the_t
     assert text.index("predicted fall probability: 0.031") < trigger
     assert text.index("predicted real cost: 0.048") < trigger
     assert res.kind == "cost"
+
+
+def test_learn_warns_when_the_robot_falls_where_the_simulation_walks(tmp_path):
+    """The 'robot' falls beyond |theta| > 0.8, the simulation only in the box's far corner: real trials fall
+    where the fall model, taught by the simulation, predicted P(fall) <= 0.05; learn warns once the falls are
+    significantly more than predicted, and the summary states the check (mfgait.bo.fall_calibration)."""
+    from mfgait.bo.fall_calibration import check
+    from mfgait.experiment.learn import real_fall_calibration
+
+    cfg = make_cfg(tmp_path, sim={"world": {"fall_norm": 5.0}}, real={"world": {"fall_norm": 0.8}},
+                   stop={"max_iter": 40, "max_real": 8})
+    out = io.StringIO()
+    summary = learn(cfg, tmp_path / "toy.db", "mfes", out=out)
+    text = out.getvalue()
+    s = Study.load(tmp_path / "toy.db")
+    real = [t for t in s.complete_trials() if t.source == "real" and t.info.get("p_fall") is not None]
+    cal = real_fall_calibration(s)
+    assert cal == summary.fall_calibration
+    assert cal == check([t.info["p_fall"] for t in real], [bool(t.user_attrs.get("fell")) for t in real])
+    assert summary.real_falls >= 2 and cal.observed == summary.real_falls  # every real trial was proposed
+    assert cal.under_predicts and "WARNING: the robot fell in" in text
+    assert "real falls against the fall model" in text and "under-predicts" in text
+    first = text.index("WARNING: the robot fell in")
+    assert text.rfind("FELL", 0, first) != -1  # the warning follows a fall
+    s.close()

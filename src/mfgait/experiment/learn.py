@@ -20,6 +20,8 @@ from typing import Any, TextIO
 import numpy as np
 
 from mfgait import interrupts
+from mfgait.bo.fall_calibration import FallCalibration
+from mfgait.bo.fall_calibration import check as check_fall_calibration
 from mfgait.errors import AbortRequested, BackendError, ConfigError, MfgaitError, StorageError
 from mfgait.experiment import costing
 from mfgait.experiment.config import ExperimentConfig
@@ -245,6 +247,16 @@ def _importing_calibration(cfg: ExperimentConfig, study: Study) -> bool:
             and all(t.user_attrs.get("origin") == "calibration" for t in trials))
 
 
+def real_fall_calibration(study: Study) -> FallCalibration | None:
+    """The calibration check over the study's real trials proposed under the fall constraint (those whose
+    proposal stored a predicted ``p_fall``; a fall is ``user_attrs["fell"]``), or None when there are none."""
+    real = [t for t in study.complete_trials() if t.source == "real" and t.info.get("p_fall") is not None]
+    if not real:
+        return None
+    return check_fall_calibration([float(t.info["p_fall"]) for t in real],
+                                  [bool(t.user_attrs.get("fell")) for t in real])
+
+
 @dataclass
 class LearnSummary:
     stop_reason: str | None
@@ -254,6 +266,7 @@ class LearnSummary:
     n_real: int = 0
     n_failed: int = 0
     real_falls: int = 0
+    fall_calibration: FallCalibration | None = None  # the real falls against the fall model's predictions
     total_cost: float = 0.0
     recommendation: dict | None = None
     best_real: dict | None = None
@@ -427,7 +440,19 @@ class Learner:
         fell_note = "FELL (cost unknown: a fall constraint point)" if attrs.get("cost_known") is False else \
             "FELL (cost clipped to J_max)"
         self.progress(done, fell_note if result.fell else "", time.perf_counter() - t0)
+        if result.fell:
+            self.warn_if_miscalibrated()
         return True
+
+    def warn_if_miscalibrated(self) -> None:
+        """After a real fall: warn when the robot has fallen significantly more often than the fall model
+        predicted (:mod:`mfgait.bo.fall_calibration`)."""
+        cal = real_fall_calibration(self.study)
+        if cal is not None and cal.under_predicts:
+            self.say(f"WARNING: the robot fell in {cal.observed} of {cal.n} real trials where the fall model "
+                     f"expected {cal.expected:.2f} falls (P(>= {cal.observed}) = {cal.p_value:.3g}): the fall model, "
+                     "taught mostly by the simulation, under-predicts where this robot falls; consider stopping, "
+                     "or a lower [safety] p_fall_real")
 
     def _fail(self, trial: Trial, reason: str, t0: float, attrs: dict) -> bool:
         done = self.study.fail(trial, reason, user_attrs=attrs)
@@ -541,6 +566,7 @@ class Learner:
             n_real=len(real),
             n_failed=sum(1 for t in s.trials if t.state == "fail"),
             real_falls=sum(1 for t in real if t.user_attrs.get("fell")),
+            fall_calibration=real_fall_calibration(s),
             total_cost=s.total_cost(),
             recommendation=rec,
             best_real=None if best is None else {"number": best.number, "params": best.params, "cost": best.value},
@@ -558,6 +584,11 @@ class Learner:
         self.say(f"  {sm.iterations} evaluations ({sm.n_sim} sim, {sm.n_real} real; {sm.n_failed} failed), "
                  f"total cost {sm.total_cost:g}, real falls {sm.real_falls}; this run: {sm.evaluated_now} "
                  f"evaluations in {sm.seconds:.1f} s")
+        cal = sm.fall_calibration
+        if cal is not None and cal.observed:
+            self.say(f"  real falls against the fall model: {cal.observed} observed, {cal.expected:.2f} expected "
+                     f"over {cal.n} proposed real trials (P(>= {cal.observed}) = {cal.p_value:.3g})"
+                     + ("; the model under-predicts this robot's falls" if cal.under_predicts else ""))
         names = self.study.param_names
         rec = sm.recommendation
         if rec and rec.get("x") is not None:
