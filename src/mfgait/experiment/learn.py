@@ -585,7 +585,7 @@ class Learner:
                  f"total cost {sm.total_cost:g}, real falls {sm.real_falls}; this run: {sm.evaluated_now} "
                  f"evaluations in {sm.seconds:.1f} s")
         cal = sm.fall_calibration
-        if cal is not None and cal.observed:
+        if cal is not None:
             self.say(f"  real falls against the fall model: {cal.observed} observed, {cal.expected:.2f} expected "
                      f"over {cal.n} proposed real trials (P(>= {cal.observed}) = {cal.p_value:.3g})"
                      + ("; the model under-predicts this robot's falls" if cal.under_predicts else ""))
