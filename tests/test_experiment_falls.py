@@ -187,6 +187,15 @@ def test_operator_console_shows_predicted_cost_and_fall_probability_before_the_t
     assert text.index("predicted fall probability: 0.031") < trigger
     assert text.index("predicted real cost: 0.048") < trigger
     assert res.kind == "cost"
+    assert "real falls so far" not in text  # no check without one
+
+    out = io.StringIO()
+    req.fall_check = {"n": 9, "observed": 2, "expected": 0.31, "p_value": 0.035, "under_predicts": True}
+    OperatorConsole(io.StringIO("\n12.5\n\n"), out).run(req)
+    text = out.getvalue()
+    trigger = text.index("Press Enter to start")
+    assert text.index("real falls so far: 2 in 9 proposed real trials (the fall model expected 0.31)") < trigger
+    assert text.index("WARNING: that many falls had a probability of 0.035") < trigger
 
 
 def test_learn_warns_when_the_robot_falls_where_the_simulation_walks(tmp_path):
@@ -211,4 +220,8 @@ def test_learn_warns_when_the_robot_falls_where_the_simulation_walks(tmp_path):
     assert "real falls against the fall model" in text and "under-predicts" in text
     first = text.index("WARNING: the robot fell in")
     assert text.rfind("FELL", 0, first) != -1  # the warning follows a fall
+    # the real backend's request carries the check of the trials before it (shown by the operator console)
+    from mfgait.experiment.learn import _fall_check_shown
+
+    assert _fall_check_shown(s) == {**cal.to_dict(), "under_predicts": True}
     s.close()

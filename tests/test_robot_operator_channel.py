@@ -71,9 +71,12 @@ def test_dashboard_approves_with_an_edit_and_gives_the_cost(study):
     out = io.StringIO()
     c = OperatorConsole(BlockingInput(), out, log_coster=integral_coster, j_max=lambda: 40.0, channel=study,
                         penalty_of=lambda p: 10 * p["FootAngleY.P"], poll_interval=0.02)
-    th, box = run_in_thread(c, request(number=t.number), study.path)
+    req = request(number=t.number)
+    req.fall_check = {"n": 4, "observed": 1, "expected": 0.12, "p_value": 0.11, "under_predicts": False}
+    th, box = run_in_thread(c, req, study.path)
     ch = wait_phase(study.path, t.number, "proposed")
     assert ch["request"]["penalty"] == 0.5 and ch["request"]["j_max"] == 40.0
+    assert ch["request"]["fall_check"] == req.fall_check  # shown by the dashboard's operator panel
     study.operator_answer(t, {"action": "approve", "params": {"FootAngleY.P": 0.75, "FootAngleY.D": 0.5}})
     ch = wait_phase(study.path, t.number, "triggered")
     assert ch["request"]["params"] == {"FootAngleY.P": 0.75, "FootAngleY.D": 0.5}

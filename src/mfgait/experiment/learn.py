@@ -257,6 +257,12 @@ def real_fall_calibration(study: Study) -> FallCalibration | None:
                                   [bool(t.user_attrs.get("fell")) for t in real])
 
 
+def _fall_check_shown(study: Study) -> dict | None:
+    """:func:`real_fall_calibration` as the real backend's request shows it (JSON), or None."""
+    cal = real_fall_calibration(study)
+    return None if cal is None else {**cal.to_dict(), "under_predicts": cal.under_predicts}
+
+
 @dataclass
 class LearnSummary:
     stop_reason: str | None
@@ -405,6 +411,7 @@ class Learner:
             predicted_sim=(_stored_prediction(trial, "sim") or self.predict(trial.params, 0))
             if "sim" in self.study.sources else None,
             p_fall=trial.info.get("p_fall"),
+            fall_check=_fall_check_shown(self.study),
             penalty=costing.penalty(self.cfg, trial.params),
             n_real_done=self.n_real(),
             max_real=self.study.stop.max_real,

@@ -32,6 +32,7 @@ class RealRequest:
     max_real: int | None = None
     title: str | None = None  # shown instead of "real experiment #N" (e.g. by calibrate)
     p_fall: float | None = None  # the fall model's predicted real fall probability here (None: no fall model)
+    fall_check: dict | None = None  # the real falls so far against the fall model (bo.fall_calibration), or None
 
 
 @dataclass

@@ -165,6 +165,7 @@ class OperatorConsole:
                 "penalty": request.penalty, "j_max": self.j_max() if self.j_max is not None else None,
                 "n_real_done": request.n_real_done, "max_real": request.max_real, "protocol": request.protocol,
                 "title": request.title, "p_fall": getattr(request, "p_fall", None),
+                "fall_check": getattr(request, "fall_check", None),
             }
         self.channel.operator_publish(request.number if request is not None else self._number, phase, shown, note)
 
@@ -266,6 +267,13 @@ class OperatorConsole:
         self._say(f"  predicted real cost: {_fmt_pred(r.predicted_real)}")
         if r.p_fall is not None:
             self._say(f"  predicted fall probability: {r.p_fall:.3f}")
+        fc = getattr(r, "fall_check", None)
+        if fc:
+            self._say(f"  real falls so far: {fc['observed']} in {fc['n']} proposed real trials (the fall model "
+                      f"expected {fc['expected']:.2f})")
+            if fc.get("under_predicts"):
+                self._say(f"  WARNING: that many falls had a probability of {fc['p_value']:.3g} under the fall model: "
+                          "it under-predicts where this robot falls")
         self._say(f"  simulated cost there: {_fmt_pred(r.predicted_sim)}")
         if r.protocol:
             self._say("  protocol: " + ", ".join(f"{k} {v:g} s" for k, v in r.protocol.items()))
