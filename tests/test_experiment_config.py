@@ -227,3 +227,56 @@ def test_config_kernels_are_the_optimizers_kernels() -> None:
     from mfgait.experiment.config import KERNELS
 
     assert KERNELS == BO_KERNELS
+
+
+def test_set_overrides_values_nested_tables_and_strings(tmp_path):
+    from mfgait.experiment.config import apply_overrides
+
+    path = write(tmp_path, BASE)
+    cfg = load_config(path, overrides=["safety.p_fall_real=0.01", "stop.max_real=5", "safety.fit_fall_model=true",
+                                       "sim.world.friction=0.7", 'parameters."FootAngleY.P"=[0.0, 2.0]'])
+    assert cfg.safety.p_fall_real == 0.01 and cfg.stop.max_real == 5 and cfg.safety.fit_fall_model is True
+    assert cfg.sim.world == {"friction": 0.7} and list(cfg.bounds[0]) == [0.0, 2.0]
+    assert load_config(path).safety.p_fall_real == 0.05  # the file itself is unchanged
+    data = {"real": {"backend": "proxy"}}
+    out = apply_overrides(data, ["real.backend=operator", 'experiment.name="x y"'])
+    assert out == {"real": {"backend": "operator"}, "experiment": {"name": "x y"}}
+    assert data == {"real": {"backend": "proxy"}}  # not changed in place
+
+
+@pytest.mark.parametrize("item, match", [
+    ("safety.p_fall_real", r"--set 'safety.p_fall_real': expected SECTION.KEY=VALUE"),
+    ("p_fall_real=0.1", r"expected SECTION.KEY=VALUE"),
+    ("experiment.name.first=1", r"'name' is a value in the config, not a table"),
+])
+def test_set_syntax_errors_name_the_argument(tmp_path, item, match):
+    with pytest.raises(ConfigError, match=match):
+        load_config(write(tmp_path, BASE), overrides=[item])
+
+
+def test_set_values_are_validated_like_the_file(tmp_path):
+    path = write(tmp_path, BASE)
+    with pytest.raises(ConfigError, match=r"\[safety\] p_fall_real.*2"):
+        load_config(path, overrides=["safety.p_fall_real=2"])
+    with pytest.raises(ConfigError, match=r"nonesuch"):
+        load_config(path, overrides=["safety.nonesuch=1"])
+
+
+def test_learn_cli_set_reaches_the_study_and_bad_values_exit_2(tmp_path, capsys):
+    from mfgait.cli import main
+    from mfgait.study import Study
+
+    text = replace(BASE, 'backend = "proxy"', 'backend = "proxy"\n')
+    text = replace(text, "[sim]\n", '[sim]\nrunner = "mfgait.experiment.toy:toy_runner"\n')
+    text = replace(replace(text, "max_iter = 40", "max_iter = 3"), "max_real = 20", "max_real = 2")
+    path = write(tmp_path, text)
+    db = tmp_path / "s.db"
+    assert main(["learn", str(path), "--study", str(db), "--no-calibration", "--set", "stop.max_iter=2",
+                 "--set", "stop.max_real=1", "--set", "safety.p_fall_real=0.02"]) == 0
+    with Study.load(db) as st:
+        assert len(st.complete_trials()) == 2 and st.options["p_fall_real"] == 0.02
+        assert st.options["config"]["stop"]["max_iter"] == 2
+    capsys.readouterr()
+    assert main(["learn", str(path), "--study", str(tmp_path / "t.db"), "--set", "safety.p_fall_real=2"]) == 2
+    err = capsys.readouterr().err
+    assert "p_fall_real" in err and "Traceback" not in err

@@ -6,6 +6,7 @@
 # learned with `mfgait learn` (its config [model]: --no-calibration), reported, and its recommendation
 # evaluated with `mfgait evaluate` (15 trials against the default gains, evaluation seeds 1000.., the same for
 # every method and seed) in EVAL_WORLD (default proxy). Wall times go to runs/issue4/EXP-METHOD-sSEED.time.
+# SET="SECTION.KEY=VALUE ..." passes each as `mfgait learn --set` (use another OUT for each variant).
 set -euo pipefail
 src=$1; exp=$(basename "$src" .toml); method=$2; seed=$3; world=${4:-proxy}
 cd "$(dirname "$0")/../.."
@@ -20,7 +21,9 @@ tag=$exp-$method-s$seed
 if [ -n "${SKIP_DONE:-}" ] && [ -e "$out/$tag.learn.log" ]; then echo "$tag: already run or running, skipped"; exit 0; fi
 study=$out/$tag.db
 t0=$(date +%s.%N)
-mfgait learn "$cfg" --study "$study" --method "$method" --no-calibration --report "$out/$tag-report" > "$out/$tag.learn.log" 2>&1
+sets=()
+for kv in ${SET:-}; do sets+=(--set "$kv"); done  # SET="safety.p_fall_real=0.01 ...": config values for this run
+mfgait learn "$cfg" --study "$study" --method "$method" --no-calibration ${sets[@]+"${sets[@]}"} --report "$out/$tag-report" > "$out/$tag.learn.log" 2>&1
 t1=$(date +%s.%N)
 mfgait evaluate "$study" --world "$world" --trials 15 --workers 1 --obstacle-trials "${OBSTACLE_TRIALS:-1}" --out "$out/$tag-eval" > "$out/$tag.eval.log" 2>&1
 t2=$(date +%s.%N)

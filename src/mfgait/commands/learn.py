@@ -23,6 +23,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="mfes (default from [experiment] method); random (Random Search, Algorithm 1, rho 0.125, "
                         "real source only); es (Entropy Search on the real source only; with [real] backend = "
                         "\"sim\" a simulation-only run)")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", dest="overrides",
+                   help="set a config value for this run (repeatable; VALUE in TOML syntax), e.g. --set "
+                        "safety.p_fall_real=0.01; validated like the file")
     p.add_argument("--no-calibration", action="store_true",
                    help="ignore <config>.calibration.toml and use the config's [model] values")
     p.add_argument("--report", type=Path, default=None, metavar="DIR",
@@ -42,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers {args.workers}: must be >= 1")
-    cfg = load_config(args.config, use_calibration=not args.no_calibration)
+    cfg = load_config(args.config, use_calibration=not args.no_calibration, overrides=args.overrides)
     if args.robot is not None:
         from mfgait.experiment.config import set_robot
 
