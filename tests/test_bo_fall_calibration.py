@@ -1,5 +1,6 @@
 """The real-fall calibration check (mfgait.bo.fall_calibration) against brute-force enumeration of all
-outcomes, the binomial distribution (equal probabilities) and Monte Carlo; and learn's warning."""
+outcomes, the binomial distribution (equal probabilities) and Monte Carlo (learn's warning:
+tests/test_experiment_falls.py)."""
 
 from __future__ import annotations
 

@@ -220,8 +220,11 @@ def test_learn_warns_when_the_robot_falls_where_the_simulation_walks(tmp_path):
     assert "real falls against the fall model" in text and "under-predicts" in text
     first = text.index("WARNING: the robot fell in")
     assert text.rfind("FELL", 0, first) != -1  # the warning follows a fall
+    assert cal.to_dict() == {"n": cal.n, "observed": cal.observed, "expected": cal.expected,
+                             "p_value": cal.p_value, "under_predicts": True}
     # the real backend's request carries the check of the trials before it (shown by the operator console)
-    from mfgait.experiment.learn import _fall_check_shown
+    from mfgait.experiment.learn import Learner
 
-    assert _fall_check_shown(s) == {**cal.to_dict(), "under_predicts": True}
+    request = Learner(cfg, s, None, None, io.StringIO()).real_request(real[-1])
+    assert request.fall_check == cal.to_dict()
     s.close()

@@ -13,7 +13,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from mfgait.bo.fall_calibration import WARN_BELOW, check
+from mfgait.bo.fall_calibration import WARN_BELOW, check, upper_tail
+from mfgait.experiment.learn import real_fall_record
 from mfgait.study import Study
 
 
@@ -26,11 +27,8 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---|---|---|---|---|")
     for path in args.studies:
         with Study.load(path) as st:
-            real = sorted((t for t in st.complete_trials() if t.source == "real" and t.info.get("p_fall") is not None),
-                          key=lambda t: t.number)
-            p = [float(t.info["p_fall"]) for t in real]
-            f = [bool(t.user_attrs.get("fell")) for t in real]
-        if not real:
+            p, f = real_fall_record(st)
+        if not p:
             continue
         at_falls = [check(p[: i + 1], f[: i + 1]).p_value for i in range(len(f)) if f[i]]
         c = check(p, f)
@@ -45,9 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---|---|---|---|---|")
     for key, (p, f) in pooled.items():
         c = check(p, f)
-        none = 1.0
-        for q in p:
-            none *= 1.0 - q
+        none = 1.0 - upper_tail(p, 1)
         print(f"| {key} | {c.n} | {c.observed} | {c.expected:.2f} | {c.p_value:.3g} | {none:.3g} |")
     return 0
 

@@ -44,7 +44,9 @@ class FallCalibration:
         return self.observed > 0 and self.p_value < WARN_BELOW
 
     def to_dict(self) -> dict:
-        return {"n": self.n, "observed": self.observed, "expected": self.expected, "p_value": self.p_value}
+        """JSON (what the real backend's request shows), with ``under_predicts``."""
+        return {"n": self.n, "observed": self.observed, "expected": self.expected, "p_value": self.p_value,
+                "under_predicts": self.under_predicts}
 
 
 def upper_tail(p: np.ndarray, k: int) -> float:

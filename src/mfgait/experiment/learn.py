@@ -247,20 +247,18 @@ def _importing_calibration(cfg: ExperimentConfig, study: Study) -> bool:
             and all(t.user_attrs.get("origin") == "calibration" for t in trials))
 
 
-def real_fall_calibration(study: Study) -> FallCalibration | None:
-    """The calibration check over the study's real trials proposed under the fall constraint (those whose
-    proposal stored a predicted ``p_fall``; a fall is ``user_attrs["fell"]``), or None when there are none."""
+def real_fall_record(study: Study) -> tuple[list[float], list[bool]]:
+    """The study's real trials proposed under the fall constraint (those whose proposal stored a predicted
+    ``p_fall``), by number: their predictions and whether the robot fell (``user_attrs["fell"]``)."""
     real = [t for t in study.complete_trials() if t.source == "real" and t.info.get("p_fall") is not None]
-    if not real:
-        return None
-    return check_fall_calibration([float(t.info["p_fall"]) for t in real],
-                                  [bool(t.user_attrs.get("fell")) for t in real])
+    return [float(t.info["p_fall"]) for t in real], [bool(t.user_attrs.get("fell")) for t in real]
 
 
-def _fall_check_shown(study: Study) -> dict | None:
-    """:func:`real_fall_calibration` as the real backend's request shows it (JSON), or None."""
-    cal = real_fall_calibration(study)
-    return None if cal is None else {**cal.to_dict(), "under_predicts": cal.under_predicts}
+def real_fall_calibration(study: Study) -> FallCalibration | None:
+    """The calibration check (:mod:`mfgait.bo.fall_calibration`) over :func:`real_fall_record`, or None when
+    there is no such trial."""
+    p, fell = real_fall_record(study)
+    return check_fall_calibration(p, fell) if p else None
 
 
 @dataclass
@@ -411,7 +409,7 @@ class Learner:
             predicted_sim=(_stored_prediction(trial, "sim") or self.predict(trial.params, 0))
             if "sim" in self.study.sources else None,
             p_fall=trial.info.get("p_fall"),
-            fall_check=_fall_check_shown(self.study),
+            fall_check=None if (cal := real_fall_calibration(self.study)) is None else cal.to_dict(),
             penalty=costing.penalty(self.cfg, trial.params),
             n_real_done=self.n_real(),
             max_real=self.study.stop.max_real,
