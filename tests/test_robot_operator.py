@@ -59,7 +59,12 @@ def test_good_run_shows_the_trial_and_stores_a_measured_cost():
 
 
 def test_cost_keyword_and_clip_is_shown():
+    def clipped(params, integral, fell):  # the thesis's clip (5.12) at J_max = 40, the learner's computation
+        total = 40.0 if fell else integral + 0.5
+        return min(total, 40.0), {"clipped": fell or total > 40.0, "j_max": 40.0, "penalty": 0.5}
+
     c, out = console("\ncost 50\ny\n", j_max=40.0)
+    c.stored_value = clipped
     res = c.run(request())
     assert res.cost == 50.0
     assert "clipped to J_max = 40" in out.getvalue()
@@ -119,7 +124,7 @@ def test_bad_log_file_reprompts_with_the_reason(tmp_path):
     res = c.run(request())
     assert res.kind == "fall" and res.fell and res.cost is None
     assert "cannot use this log" in out.getvalue()
-    assert "stored cost J_max = 40" in out.getvalue()
+    assert "Store a fall?" in out.getvalue()  # without the learner's stored_value: no claim about J_max
 
 
 def test_fall_and_skip():

@@ -70,7 +70,8 @@ def make_real_backend(cfg: ExperimentConfig, study_path: Path, study: Study | No
         from mfgait.robot.operator import OperatorConsole
 
         return OperatorConsole(j_max=lambda: costing.j_max(cfg, "real"), channel=study,
-                               penalty_of=lambda p: costing.penalty(cfg, p))
+                               penalty_of=lambda p: costing.penalty(cfg, p),
+                               stored_value=lambda p, integral, fell: costing.real_value(cfg, p, integral, fell))
     if b == "sim":
         return SimAsReal(make_sim_batch(cfg))
     if b == "command":

@@ -40,7 +40,8 @@ class RealResult:
     """The outcome of a real experiment.
 
     kind: ``"cost"`` (a measured integral of |e_P| in ``cost``, without the penalty, Eq. 5.7/5.8),
-    ``"fall"`` (the robot fell; the study stores the clipped cost J_max, Eq. 5.11/5.12) or ``"skip"``
+    ``"fall"`` (the robot fell; with ``[cost] falls = "clip"`` the study stores the clipped cost J_max, Eq.
+    5.11/5.12; with ``"constraint"`` the cost is unknown and the fall goes to the fall model) or ``"skip"``
     (no result; the trial is marked failed). An abort is raised as
     :class:`mfgait.errors.AbortRequested` instead. ``params``: the gains that were actually run when the
     operator edited the proposed ones (``None``: the request's ``params``).

@@ -6,11 +6,14 @@ operator gives the result, one of
 
 - a path to the trial's log file (CSV, costed by :mod:`mfgait.cost` exactly like a simulated log),
 - a measured cost: a number, or ``cost <number>`` (the integral of |e_P|, without the penalty),
-- ``fall``: the robot fell (the study stores the clipped cost J_max, Eq. 5.11/5.12),
+- ``fall``: the robot fell (a fall of the fall model, or with ``[cost] falls = "clip"`` the clipped cost J_max,
+  Eq. 5.11/5.12),
 - ``skip``: no result (the trial is marked failed, learning goes on),
 - ``abort``: stop (the trial is abandoned; rerun ``mfgait learn`` to go on).
 
-Each result is shown with the value that will be stored and must be confirmed (Enter or ``y``).
+Each result is shown with the value that will be stored and must be confirmed (Enter or ``y``): the value
+comes from the learner's own computation (``stored_value``, :func:`mfgait.experiment.costing.real_value`), so
+what is confirmed is what is stored, clipped or not.
 Anything unrecognized re-prompts with a message; nothing is stored until a result is confirmed.
 End of input (Ctrl-D, a closed pipe) is an abort.
 
@@ -41,6 +44,10 @@ from mfgait.errors import AbortRequested, MfgaitError
 from mfgait.robot.base import RealRequest, RealResult
 
 LogCoster = Callable[[Path, str], tuple[float, dict]]
+# (params, integral or None, fell) -> (the value the study is told, its attributes: at least "clipped", "j_max",
+# "cost_known", "penalty"): the learner's own computation (mfgait.experiment.costing.real_value), so that what the
+# operator confirms is what is stored
+StoredValue = Callable[[dict[str, float], float | None, bool], tuple[float, dict]]
 
 RESULT_HELP = (
     "  <path>        the trial's log file (CSV)\n"
@@ -80,6 +87,7 @@ class OperatorConsole:
         channel: AnswerChannel | None = None,
         penalty_of: Callable[[dict[str, float]], float] | None = None,
         poll_interval: float = 0.25,
+        stored_value: StoredValue | None = None,
     ) -> None:
         self.inp = stdin if stdin is not None else sys.stdin
         self.out = stdout if stdout is not None else sys.stdout
@@ -87,6 +95,7 @@ class OperatorConsole:
         self.j_max = j_max
         self.channel = channel
         self.penalty_of = penalty_of  # the penalty of edited gains (shown before storing)
+        self.stored_value = stored_value
         self.poll_interval = float(poll_interval)
         self._lines: queue.Queue[str | None] | None = None  # console lines, read by a thread (with a channel)
         self._eof = False
@@ -166,8 +175,15 @@ class OperatorConsole:
                 "n_real_done": request.n_real_done, "max_real": request.max_real, "protocol": request.protocol,
                 "title": request.title, "p_fall": getattr(request, "p_fall", None),
                 "fall_check": getattr(request, "fall_check", None),
+                "clips": self._clips(request),
             }
         self.channel.operator_publish(request.number if request is not None else self._number, phase, shown, note)
+
+    def _clips(self, request: RealRequest) -> bool | None:
+        """Whether a cost above J_max (and a fall) is stored as J_max (``[cost] falls = "clip"``); None: unknown."""
+        if self.stored_value is None:
+            return None
+        return bool(self.stored_value(dict(request.params), None, True)[1].get("clipped"))
 
     def close(self) -> None:
         pass
@@ -333,17 +349,35 @@ class OperatorConsole:
             return RealResult(kind="fall", cost=float(cost), log_path=str(path.resolve()), detail={"log": info})
         return RealResult(kind="cost", cost=float(cost), log_path=str(path.resolve()), detail={"log": info})
 
-    def _confirm(self, request: RealRequest, result: RealResult) -> bool | dict:
-        j_max = self.j_max() if self.j_max is not None else None
-        if result.kind == "fall":
-            text = "a fall" + (f": stored cost J_max = {j_max:.4g}" if j_max is not None else "")
-        else:
+    def confirmation_text(self, request: RealRequest, result: RealResult) -> str:
+        """What the operator confirms: the value the study will be told, from the same computation that tells it
+        (``stored_value``), and whether it is clipped. Without ``stored_value`` (an evaluation, a calibration:
+        their callers store cost + penalty as it is) the sum is shown unclipped."""
+        if self.stored_value is None:
+            if result.kind == "fall":
+                return "a fall"
             total = result.cost + request.penalty
-            stored = min(total, j_max) if j_max is not None else total
             src = f" from {result.log_path}" if result.log_path else ""
-            text = f"cost {result.cost:.4g}{src} + penalty {request.penalty:.4g} = {total:.4g}"
-            if j_max is not None and total > j_max:
-                text += f", clipped to J_max = {stored:.4g}"
+            return f"cost {result.cost:.4g}{src} + penalty {request.penalty:.4g} = {total:.4g}"
+        value, attrs = self.stored_value(dict(request.params), result.cost, result.fell)
+        jm = attrs.get("j_max")
+        if result.kind == "fall":
+            if attrs.get("clipped"):
+                return f"a fall: stored cost J_max = {value:.4g}"
+            return ("a fall (its cost is unknown: the fall model learns from it, the cost model leaves it out; "
+                    f"J_max = {value:.4g} is stored for display only)")
+        src = f" from {result.log_path}" if result.log_path else ""
+        pen = float(attrs.get("penalty", request.penalty))
+        total = result.cost + pen
+        if attrs.get("clipped"):
+            return f"cost {result.cost:.4g}{src} + penalty {pen:.4g} = {total:.4g}, clipped to J_max = {value:.4g}"
+        text = f"cost {result.cost:.4g}{src} + penalty {pen:.4g} = {value:.4g}"
+        if jm is not None and value > jm:
+            text += f" (above J_max = {jm:.4g}; not clipped: with falls = \"constraint\" only a fall is J_max)"
+        return text
+
+    def _confirm(self, request: RealRequest, result: RealResult) -> bool | dict:
+        text = self.confirmation_text(request, result)
         while True:
             answer = self._read(f"Store {text}? [Y/n] ")
             if isinstance(answer, dict):

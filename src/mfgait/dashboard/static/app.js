@@ -259,7 +259,10 @@ function onEdit(p, inputs, note) {
 function storedPreview(req, cost) {
   const total = cost + (req.penalty || 0);
   let txt = `cost ${fmt(cost)} + penalty ${fmt(req.penalty)} = ${fmt(total)}`;
-  if (req.j_max !== null && req.j_max !== undefined && total > req.j_max) txt += `, clipped to J_max = ${fmt(req.j_max)}`;
+  // req.clips: the learner stores a cost above J_max as J_max ([cost] falls = "clip"); otherwise as it is
+  if (req.j_max !== null && req.j_max !== undefined && total > req.j_max) {
+    txt = req.clips ? `${txt}, clipped to J_max = ${fmt(req.j_max)}` : `${txt} (above J_max = ${fmt(req.j_max)}; not clipped)`;
+  }
   return txt;
 }
 
@@ -280,7 +283,9 @@ function triggeredView(p, req, ch) {
         if (confirm(`Store ${storedPreview(req, v)}?`)) post({ number: p.number, action: "cost", cost: v }, "cost sent");
       } } }, "Store cost"),
       el("button", { class: "danger", id: "op-fall", on: { click: () => {
-        if (confirm("The robot fell: store the clipped cost J_max" + (req.j_max !== null ? ` = ${fmt(req.j_max)}` : "") + "?")) post({ number: p.number, action: "fall" }, "fall reported");
+        const jm = req.j_max !== null && req.j_max !== undefined ? ` = ${fmt(req.j_max)}` : "";
+        const what = req.clips === false ? `a fall (its cost is unknown: the fall model learns from it; J_max${jm} is stored for display only)` : `the clipped cost J_max${jm}`;
+        if (confirm(`The robot fell: store ${what}?`)) post({ number: p.number, action: "fall" }, "fall reported");
       } } }, "Robot fell")),
     el("div", { class: "actions" }, el("label", {}, "trial log (CSV) ", file),
       el("button", { id: "op-upload", on: { click: () => uploadLog(p.number, file, req) } }, "Upload log")),
