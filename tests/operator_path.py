@@ -4,6 +4,8 @@ run through the command line (``mfgait.cli.main``) with a scripted console input
 from __future__ import annotations
 
 import io
+import os
+import subprocess
 import sys
 from pathlib import Path
 
@@ -58,3 +60,11 @@ def run_cli(argv: list[str], stdin: str | io.TextIOBase = "", capsys=None) -> tu
         sys.stdin = old
     out, err = capsys.readouterr() if capsys is not None else ("", "")
     return code, out, err
+
+
+def learn_process(cfg: Path, db: Path, *extra, stdin=subprocess.DEVNULL, out: Path) -> subprocess.Popen:
+    """``mfgait learn CFG --study DB EXTRA`` as its own process (console input: ``stdin``, /dev/null by default)."""
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    fh = open(out, "w")  # noqa: SIM115 - closed with the process by the caller's wait
+    return subprocess.Popen([sys.executable, "-m", "mfgait.cli", "learn", str(cfg), "--study", str(db),
+                             *map(str, extra)], stdin=stdin, stdout=fh, stderr=subprocess.STDOUT, env=env)

@@ -104,7 +104,8 @@ def test_the_console_still_answers_and_the_page_follows(study):
 def test_a_closed_console_waits_for_the_dashboard_which_can_abort(study):
     t = study.ask({"FootAngleY.P": 0.25, "FootAngleY.D": 0.125}, "real")
     out = io.StringIO()
-    c = OperatorConsole(BlockingInput(closed=True), out, log_coster=integral_coster, poll_interval=0.02)
+    c = OperatorConsole(BlockingInput(closed=True), out, log_coster=integral_coster, poll_interval=0.02,
+                        dashboard_attached=lambda: True)  # a dashboard serves the study
     th, box = run_in_thread(c, request(number=t.number), study.path)
     wait_phase(study.path, t.number, "proposed")
     time.sleep(0.3)

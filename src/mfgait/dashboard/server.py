@@ -8,6 +8,7 @@ real trials.
 
 from __future__ import annotations
 
+import contextlib
 import ipaddress
 import os
 import threading
@@ -64,10 +65,13 @@ def url_of(host: str, port: int, token: str | None) -> str:
 
 
 def serve(study_path: Path, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, token: str | None = None) -> None:
-    """Serve in the foreground until Ctrl-C."""
+    """Serve in the foreground until Ctrl-C (the study's presence file says a dashboard can answer meanwhile)."""
     import uvicorn
 
-    uvicorn.Server(_config(study_path, host, port, token)).run()
+    from mfgait.study.presence import serving
+
+    with serving(study_path, url_of(host, port, token)):
+        uvicorn.Server(_config(study_path, host, port, token)).run()
 
 
 class BackgroundServer:
@@ -81,6 +85,8 @@ class BackgroundServer:
         self.server = uvicorn.Server(_config(study_path, host, port, token))
         self.thread = threading.Thread(target=self.server.run, name="mfgait-dashboard", daemon=True)
         self.port = port
+        self.study_path = Path(study_path)
+        self._presence = contextlib.ExitStack()
 
     def start(self, timeout: float = 20.0) -> str:
         self.thread.start()
@@ -95,9 +101,14 @@ class BackgroundServer:
             for sock in s.sockets:
                 self.port = int(sock.getsockname()[1])
                 break
-        return url_of(self.host, self.port, self.token)
+        from mfgait.study.presence import serving
+
+        url = url_of(self.host, self.port, self.token)
+        self._presence.enter_context(serving(self.study_path, url))
+        return url
 
     def stop(self, timeout: float = 10.0) -> None:
+        self._presence.close()
         self.server.should_exit = True
         if self.thread.is_alive():
             self.thread.join(timeout)

@@ -68,10 +68,12 @@ def make_real_backend(cfg: ExperimentConfig, study_path: Path, study: Study | No
         return ProxyBackend(cfg.sim.runner, cfg.real.world, protocol(cfg), cfg.plane)
     if b == "operator":
         from mfgait.robot.operator import OperatorConsole
+        from mfgait.study import presence
 
         return OperatorConsole(j_max=lambda: costing.j_max(cfg, "real"), channel=study,
                                penalty_of=lambda p: costing.penalty(cfg, p),
-                               stored_value=lambda p, integral, fell: costing.real_value(cfg, p, integral, fell))
+                               stored_value=lambda p, integral, fell: costing.real_value(cfg, p, integral, fell),
+                               dashboard_attached=lambda: bool(presence.attached(study_path)))
     if b == "sim":
         return SimAsReal(make_sim_batch(cfg))
     if b == "command":

@@ -24,8 +24,9 @@ and the request to the channel so the page shows what the console shows. A dashb
 validated by the study when it is posted and was confirmed on the page, so it is not confirmed again;
 an *approve* may carry edited gains (within the bounds), which the result then carries in
 ``RealResult.params``. With a channel, the end of a console input that is not a terminal (a closed
-pipe, ``< /dev/null``) is not an abort: the backend then waits for the dashboard alone; Ctrl-D at a
-terminal still aborts.
+pipe, ``< /dev/null``) is an abort too, unless a dashboard serves the study (``dashboard_attached``, see
+:mod:`mfgait.study.presence`): the backend then waits for the dashboard alone, and aborts when no dashboard
+is left; Ctrl-D at a terminal always aborts.
 """
 
 from __future__ import annotations
@@ -88,6 +89,7 @@ class OperatorConsole:
         penalty_of: Callable[[dict[str, float]], float] | None = None,
         poll_interval: float = 0.25,
         stored_value: StoredValue | None = None,
+        dashboard_attached: Callable[[], bool] | None = None,
     ) -> None:
         self.inp = stdin if stdin is not None else sys.stdin
         self.out = stdout if stdout is not None else sys.stdout
@@ -96,6 +98,7 @@ class OperatorConsole:
         self.channel = channel
         self.penalty_of = penalty_of  # the penalty of edited gains (shown before storing)
         self.stored_value = stored_value
+        self.dashboard_attached = dashboard_attached  # whether a dashboard serves the channel's study now
         self.poll_interval = float(poll_interval)
         self._lines: queue.Queue[str | None] | None = None  # console lines, read by a thread (with a channel)
         self._eof = False
@@ -137,6 +140,9 @@ class OperatorConsole:
                 self._consumed += 1
                 return answers[self._consumed - 1]
             if self._eof:
+                if not self._dashboard():
+                    self._say("  (the dashboard has stopped and the console input is closed: abort)")
+                    return ""
                 time.sleep(self.poll_interval)
                 continue
             try:
@@ -146,11 +152,18 @@ class OperatorConsole:
             if line is None:
                 if _isatty(self.inp):  # Ctrl-D at a terminal: the operator's abort, as without a channel
                     return ""
-                self._eof = True
                 self._say("")
+                if not self._dashboard():
+                    self._say("  (console input closed and no dashboard serves this study: abort; to answer from "
+                              "the page, run `mfgait dashboard STUDY` first, or `mfgait learn ... --dashboard`)")
+                    return ""
+                self._eof = True
                 self._say("  (console input closed: waiting for an answer from the dashboard)")
                 continue
             return line
+
+    def _dashboard(self) -> bool:
+        return self.dashboard_attached is not None and bool(self.dashboard_attached())
 
     def _reader(self, lines: queue.Queue) -> None:
         try:
