@@ -40,6 +40,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--traces", type=int, default=5, help="trials in the time/phase plots and long trials (default 5)")
     p.add_argument("--long-duration", type=float, default=25.0, help="length of the long trials in s (default 25)")
     p.add_argument("--obstacle-trials", type=int, default=1, help="obstacle trials per gain set (default 1, 0: none)")
+    p.add_argument("--suite", nargs="*", metavar="CLASS", default=None,
+                   help="also run the robustness suite: strips of 3, 5, 8 mm, pushes of 5, 10, 15 N from four "
+                        "directions, a 25 s walk and a 3 degree slope (no CLASS: all; else the named classes, e.g. "
+                        "strip_5mm push_15N), both gain sets on the same seeds (mfgait.sim.disturbance_classes)")
+    p.add_argument("--suite-trials", type=int, default=25, help="suite trials per class and gain set (default 25)")
     p.add_argument("--protocol", metavar="NAME", default=None,
                    help="disturbance protocol of every trial, e.g. robustness (mfgait.sim.disturbances)")
     p.add_argument("--seed", type=int, default=1000, help="first evaluation seed (default 1000)")
@@ -77,7 +82,8 @@ def build_setup(args: argparse.Namespace):
     from mfgait.report.eval_report import config_facts, penalty_setup, resolve_defaults
     from mfgait.report.eval_run import EvalSetup
 
-    for name, lo in (("--trials", 1), ("--traces", 0), ("--obstacle-trials", 0), ("--workers", 1), ("--seed", 0)):
+    for name, lo in (("--trials", 1), ("--traces", 0), ("--obstacle-trials", 0), ("--workers", 1), ("--seed", 0),
+                     ("--suite-trials", 1)):
         v = getattr(args, name[2:].replace("-", "_"))
         if v < lo:
             raise ConfigError(f"{name} must be >= {lo}, got {v}")
@@ -165,7 +171,26 @@ def build_setup(args: argparse.Namespace):
         seed=args.seed,
         runner=args.runner,
         source=source,
+        suite=_suite_classes(args.suite),
+        suite_trials=args.suite_trials,
     )
+
+
+def _suite_classes(names: list[str] | None) -> list[str]:
+    """``--suite`` (all classes), ``--suite A B`` (those), or no option (none), validated."""
+    from mfgait.sim.disturbance_classes import SUITE_CLASSES, check_class
+
+    if names is None:
+        return []
+    if not names:
+        return list(SUITE_CLASSES)
+    out = []
+    for n in names:
+        check_class(n, "--suite")
+        if n in out:
+            raise ConfigError(f"--suite: class {n!r} given twice")
+        out.append(n)
+    return out
 
 
 def _with_protocol(overrides: dict, protocol: str | None) -> dict:

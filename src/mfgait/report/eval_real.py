@@ -27,7 +27,7 @@ import numpy as np
 
 from mfgait.errors import ConfigError
 from mfgait.jsonsafe import to_jsonable
-from mfgait.report.eval_run import EvalSetup, Job, plan_jobs
+from mfgait.report.eval_run import EvalSetup, Job, add_suite_metrics, plan_jobs, suite_class, suite_disturbance
 from mfgait.report.evaluation import EvalTrace, trace_from_log
 from mfgait.robot.base import RealBackend, RealRequest, TrialFailed
 from mfgait.study import Study, TrialState
@@ -77,7 +77,11 @@ def _bounds(setup: EvalSetup) -> dict[str, tuple[float, float]]:
 
 
 def _setup_dict(setup: EvalSetup) -> dict[str, Any]:
-    return {k: v for k, v in to_jsonable(dict(setup.__dict__)).items() if k not in _IGNORED}
+    d = {k: v for k, v in to_jsonable(dict(setup.__dict__)).items() if k not in _IGNORED}
+    if not setup.suite:  # an evaluation without the suite stores what it stored before the suite existed
+        d.pop("suite", None)
+        d.pop("suite_trials", None)
+    return d
 
 
 def open_store(path: Path, setup: EvalSetup, jobs: list[Job]) -> tuple[Study, bool]:
@@ -107,8 +111,12 @@ def _params(setup: EvalSetup, job: Job) -> dict[str, float]:
 
 
 def _title(job: Job, k: int, n: int, setup: EvalSetup) -> str:
-    what = {"standard": "standard trial", "long": f"long trial ({setup.long_duration:g} s)",
-            "obstacle": "obstacle trial (put the obstacle strip across the path)"}[job.test]
+    draw = suite_disturbance(job)
+    if draw is not None:
+        what = f"robustness trial {suite_class(job.test)} ({draw['draw']['instruction']})"
+    else:
+        what = {"standard": "standard trial", "long": f"long trial ({setup.long_duration:g} s)",
+                "obstacle": "obstacle trial (put the obstacle strip across the path)"}[job.test]
     return f"evaluation {k + 1} of {n}: {what} #{job.index + 1} with the {job.group} gains (seed {job.seed})"
 
 
@@ -117,11 +125,20 @@ def _result_trace(setup: EvalSetup, job: Job, result: Any) -> EvalTrace:
     if result.log_path:
         from mfgait.cost import read_log
 
-        return trace_from_log(read_log(result.log_path), group=job.group, test=job.test, seed=job.seed,
-                              plane=setup.plane, penalty=penalty)
-    empty = np.zeros(0)
-    integral = float("nan") if result.cost is None else float(result.cost)
-    return EvalTrace(job.group, job.test, job.seed, empty, empty, empty, integral, penalty, fell=bool(result.fell))
+        tr = trace_from_log(read_log(result.log_path), group=job.group, test=job.test, seed=job.seed,
+                            plane=setup.plane, penalty=penalty)
+    else:
+        empty = np.zeros(0)
+        integral = float("nan") if result.cost is None else float(result.cost)
+        tr = EvalTrace(job.group, job.test, job.seed, empty, empty, empty, integral, penalty, fell=bool(result.fell))
+    draw = suite_disturbance(job)
+    if draw is not None:
+        if len(tr.t) > 1:
+            add_suite_metrics(tr, draw["draw"])
+        else:  # a cost without a log: the fall counts, recovery and deviation integral are unknown
+            tr.extra = {**tr.extra, "disturbance": draw["draw"], "onset": None, "band": None,
+                        "recovery_time": None, "deviation_integral": None}
+    return tr
 
 
 def run_real_jobs(setup: EvalSetup, store: Study, jobs: list[Job], backend: RealBackend,
@@ -145,7 +162,8 @@ def run_real_jobs(setup: EvalSetup, store: Study, jobs: list[Job], backend: Real
                               seed=job.seed, protocol=setup.protocol(job.test),
                               penalty=setup.penalty_value(job.group),
                               n_real_done=sum(1 for x in store.trials if x.state not in TrialState.OPEN),
-                              max_real=n, title=_title(job, k, n, setup))
+                              max_real=n, title=_title(job, k, n, setup),
+                              disturbance=(suite_disturbance(job) or {}).get("draw"))
         try:
             result = backend.run(request)
         except TrialFailed as exc:

@@ -19,6 +19,7 @@ from mfgait.report import eval_figures as EF
 from mfgait.report.eval_run import EvalSetup, plan_jobs, run_jobs
 from mfgait.report.evaluation import PLANE_ANGLE, EvalTrace, group_stats, improvement, mean_abs_deviation
 from mfgait.report.figures import THESIS_PENALTY
+from mfgait.report.robustness import format_suite, suite_html
 
 
 def gait_default_gains() -> dict[str, float]:
@@ -128,8 +129,27 @@ def summarize_traces(setup: EvalSetup, traces: list[EvalTrace]) -> dict[str, Any
                          "mean_integral": float(np.nanmean([t.integral for t in v])) if v and any(
                              np.isfinite(t.integral) for t in v) else None}
                      for g, v in grp.items()}
+    if setup.suite:
+        res["suite"] = suite_summary(setup, traces)
     res["trials"] = [tr.summary() for tr in traces]
     return res
+
+
+def suite_summary(setup: EvalSetup, traces: list[EvalTrace]) -> dict[str, Any]:
+    """Per suite class and gain set: falls, recoveries, time to recover, deviation integral
+    (:mod:`mfgait.report.robustness`)."""
+    from mfgait.report.eval_run import SUITE_PREFIX, SUITE_SEED_STREAM
+    from mfgait.report.robustness import class_stats
+    from mfgait.sim.disturbance_classes import SUITE_CLASSES
+
+    classes: dict[str, Any] = {}
+    for name in setup.suite:
+        per = {}
+        for g, v in _paired(traces, SUITE_PREFIX + name).items():
+            per[g] = class_stats([{**tr.extra, "fell": tr.fell} for tr in v],
+                                 recovery=SUITE_CLASSES[name].onset_kind != "forward").to_dict()
+        classes[name] = per
+    return {"trials": setup.suite_trials, "seed": setup.seed + SUITE_SEED_STREAM, "classes": classes}
 
 
 def write_results(out: Path, setup: EvalSetup, traces: list[EvalTrace]) -> dict[str, Any]:
@@ -202,6 +222,7 @@ from {s['seed']}; penalty: {e(s['penalty_origin'])}.</p>
 <th>without penalty</th><th>penalty</th></tr>{rows}</table>
 <p>Improvement of the optimized over the default gains: {_p(imp['with_penalty'])} with the penalty,
 {_p(imp['without_penalty'])} without.</p>
+{suite_html(res["suite"]) if res.get("suite") else ""}
 {figs}
 </body></html>
 """
@@ -245,4 +266,6 @@ def format_table(res: dict[str, Any]) -> str:
         if test in res and any(res[test][g]["trials"] for g in res[test]):
             lines.append(f"{test} trials: falls " + ", ".join(f"{g} {res[test][g]['falls']}/"
                                                                 f"{len(res[test][g]['trials'])}" for g in res[test]))
+    if res.get("suite"):
+        lines.append(format_suite(res["suite"]))
     return "\n".join(lines)

@@ -5,10 +5,16 @@ An evaluation compares two gain sets, ``optimized`` and ``default``, on the same
 - ``standard``: ``trials`` runs of the learning protocol (walk in place, then forward; Sec. 6.1), for the costs
   (Fig. 6.6 right) and, from the first five, the deviations over time, phase plots and averages (6.7 to 6.9);
 - ``long``: five runs of 25 s (Fig. 6.10);
-- ``obstacle``: one run per gain set over small obstacles on the floor (Fig. 6.11, 6.12).
+- ``obstacle``: one run per gain set over small obstacles on the floor (Fig. 6.11, 6.12);
+- ``suite:<class>``: the robustness suite, ``suite_trials`` runs per class of
+  :data:`mfgait.sim.disturbance_classes.SUITE_CLASSES` (strips, pushes, a long walk, a slope), each with the
+  disturbance drawn from its seed (:func:`mfgait.sim.disturbance_classes.draw_disturbance`), both gain sets on
+  the same seeds; the statistics are :mod:`mfgait.report.robustness`'s.
 
 A *log runner factory* ``"module:attr"`` is called once per process as ``factory(world=..., overrides=...)``
-and returns ``fn(gains, seed, protocol, disturbance) -> TrialLog``. The default runs the MuJoCo robot of
+and returns ``fn(gains, seed, protocol, disturbance) -> TrialLog``; ``disturbance`` is None, the obstacle test's
+``{"obstacles": True}`` or a suite draw ``{"world": overrides, "draw": Disturbance.to_dict()}`` (world overrides
+to add for this trial). The default runs the MuJoCo robot of
 :mod:`mfgait.sim`; tests and other simulators can name their own.
 """
 
@@ -82,7 +88,7 @@ class ContactRecorder:
 def mujoco_log_runner(world: str, overrides: dict[str, Any]) -> LogFunction:
     """Trial logs from the MuJoCo robot (:func:`mfgait.sim.run_trial`); the obstacle test adds
     :data:`OBSTACLES` to the world and stores the first obstacle contact as ``meta["obstacle_contact_time"]``."""
-    from mfgait.sim import CONTROL_DT, TrialConfig, run_trial
+    from mfgait.sim import CONTROL_DT, SimRunner, TrialConfig, get_world, run_trial
 
     def run(gains: dict[str, float], seed: int, protocol: dict[str, float], disturbance: dict | None):
         trial = TrialConfig(walk_in_place=float(protocol["walk_in_place"]),
@@ -91,8 +97,15 @@ def mujoco_log_runner(world: str, overrides: dict[str, Any]) -> LogFunction:
         recorder = None
         if disturbance and disturbance.get("obstacles"):
             ov["obstacles"] = [dict(o) for o in OBSTACLES]
+        if disturbance and disturbance.get("world"):
+            ov.update(disturbance["world"])
+        if ov.get("obstacles"):
             recorder = ContactRecorder(int(round(trial.settle / CONTROL_DT)), CONTROL_DT)
-        res = run_trial(gains, world, seed, trial, world_overrides=ov or None, recorder=recorder, log_joints=False)
+        if disturbance and disturbance.get("world"):  # one world per draw: not kept in run_trial's cache
+            res = SimRunner(get_world(world, ov)).run(gains, seed, trial, recorder=recorder, log_joints=False)
+        else:
+            res = run_trial(gains, world, seed, trial, world_overrides=ov or None, recorder=recorder,
+                            log_joints=False)
         if recorder is not None:
             res.log.meta["obstacle_contact_time"] = recorder.contact_time
         return res.log
@@ -144,6 +157,8 @@ class EvalSetup:
     seed: int = 1000
     runner: str | None = None
     source: str = ""
+    suite: list[str] = field(default_factory=list)  # robustness suite classes (mfgait.sim.disturbance_classes)
+    suite_trials: int = 25  # trials per suite class and gain set
 
     def gains(self, group: str) -> dict[str, float]:
         out = dict(self.fixed_gains)
@@ -157,7 +172,20 @@ class EvalSetup:
     def protocol(self, test: str) -> dict[str, float]:
         if test == "long":
             return {"walk_in_place": self.walk_in_place, "walk_forward": self.long_duration - self.walk_in_place}
+        if test.startswith(SUITE_PREFIX):
+            from mfgait.sim.disturbance_classes import SUITE_CLASSES
+
+            return {"walk_in_place": self.walk_in_place, "walk_forward": SUITE_CLASSES[suite_class(test)].walk_forward}
         return {"walk_in_place": self.walk_in_place, "walk_forward": self.walk_forward}
+
+
+SUITE_PREFIX = "suite:"
+SUITE_SEED_STREAM = 30_000  # suite trial i of every class has seed setup.seed + SUITE_SEED_STREAM + i
+
+
+def suite_class(test: str) -> str:
+    """``"suite:strip_5mm"`` -> ``"strip_5mm"``."""
+    return test[len(SUITE_PREFIX):]
 
 
 @dataclass(frozen=True)
@@ -179,7 +207,39 @@ def plan_jobs(setup: EvalSetup) -> list[Job]:
         for i in range(n):
             for g in GROUPS:
                 jobs.append(Job(g, test, i, setup.seed + stream + i))
+    for name in setup.suite:
+        for i in range(setup.suite_trials):
+            for g in GROUPS:
+                jobs.append(Job(g, SUITE_PREFIX + name, i, setup.seed + SUITE_SEED_STREAM + i))
     return jobs
+
+
+def suite_disturbance(job: Job) -> dict[str, Any] | None:
+    """The runner's ``disturbance`` argument of a suite job (None for other jobs)."""
+    if not job.test.startswith(SUITE_PREFIX):
+        return None
+    from mfgait.sim.disturbance_classes import draw_disturbance
+
+    draw = draw_disturbance(suite_class(job.test), job.seed)
+    return {"world": draw.world, "draw": draw.to_dict()}
+
+
+def add_suite_metrics(trace: EvalTrace, draw: dict[str, Any]) -> EvalTrace:
+    """Onset, band, time to recover and deviation integral of a suite trial into ``trace.extra``."""
+    from mfgait.report.robustness import WINDOW, trial_metrics
+
+    kind = draw.get("onset_kind")
+    if kind == "contact":
+        onset = trace.contact_time
+    elif kind == "push":
+        onset = draw.get("onset")
+    else:
+        onset = trace.forward_start
+    single = kind in ("contact", "push")  # one disturbance to recover from (not the long walk, not the slope)
+    trace.extra = {**trace.extra, "disturbance": draw,
+                   **trial_metrics(trace.t, trace.dev, onset, trace.fell, window=WINDOW if single else None,
+                                   recovery=single)}
+    return trace
 
 
 _FN: LogFunction | None = None
@@ -195,10 +255,13 @@ def _init(setup: EvalSetup) -> None:
 def _run(job: Job) -> EvalTrace:
     assert _FN is not None and _SETUP is not None
     s = _SETUP
-    dist = dict(OBSTACLE_DISTURBANCE) if job.test == "obstacle" else None
+    dist = dict(OBSTACLE_DISTURBANCE) if job.test == "obstacle" else suite_disturbance(job)
     log = _FN(s.gains(job.group), job.seed, s.protocol(job.test), dist)
-    return trace_from_log(log, group=job.group, test=job.test, seed=job.seed, plane=s.plane,
-                          penalty=s.penalty_value(job.group))
+    tr = trace_from_log(log, group=job.group, test=job.test, seed=job.seed, plane=s.plane,
+                        penalty=s.penalty_value(job.group))
+    if dist is not None and "draw" in dist:
+        add_suite_metrics(tr, dist["draw"])
+    return tr
 
 
 def run_jobs(setup: EvalSetup, jobs: list[Job], workers: int = 1, progress=None) -> list[EvalTrace]:

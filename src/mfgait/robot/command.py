@@ -6,6 +6,10 @@ The command gets a JSON document describing the trial::
      "plane": "sagittal", "seed": 123, "protocol": {"walk_in_place": 3.0, "walk_forward": 10.0},
      "log_path": "/abs/path/trial-0012.csv"}
 
+plus ``"disturbance": {"name": "push_10N", "seed": 7, "instruction": "push the trunk 10 N ...", "world":
+{...}, ...}`` when the trial has one (a trial protocol's draw or a robustness suite trial,
+:mod:`mfgait.sim.disturbance_classes`): the command applies it (or tells the lab to).
+
 ``params_via = "file"`` (default): the JSON is written to a file whose path replaces ``{params}`` in
 the command's arguments (or is appended as the last argument when no argument has ``{params}``);
 ``params_via = "stdin"``: the JSON is written to the command's standard input. ``{log}`` in an
@@ -84,6 +88,8 @@ class CommandBackend:
             "protocol": request.protocol,
             "log_path": str(log_path),
         }
+        if getattr(request, "disturbance", None):
+            doc["disturbance"] = request.disturbance  # what to apply: name, seed, instruction, simulated world
         params_path.write_text(json.dumps(doc, indent=2))
         env = dict(os.environ, MFGAIT_LOG=str(log_path))
         args = [a.replace("{log}", str(log_path)) for a in self.command]

@@ -189,6 +189,7 @@ class OperatorConsole:
                 "title": request.title, "p_fall": getattr(request, "p_fall", None),
                 "fall_check": getattr(request, "fall_check", None),
                 "clips": self._clips(request),
+                "disturbance": getattr(request, "disturbance", None),
             }
         self.channel.operator_publish(request.number if request is not None else self._number, phase, shown, note)
 
@@ -306,6 +307,9 @@ class OperatorConsole:
         self._say(f"  simulated cost there: {_fmt_pred(r.predicted_sim)}")
         if r.protocol:
             self._say("  protocol: " + ", ".join(f"{k} {v:g} s" for k, v in r.protocol.items()))
+        dist = getattr(r, "disturbance", None)
+        if dist:
+            self._say(f"  DISTURBANCE ({dist.get('name')}): {dist.get('instruction')}")
 
     def _ask_result(self, request: RealRequest, answer: str) -> RealResult | None:
         low = answer.lower()

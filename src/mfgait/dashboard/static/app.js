@@ -195,6 +195,7 @@ function predictionTable(req) {
   }
   if (req.j_max !== null && req.j_max !== undefined) rows.push(["J_max (fall)", fmt(req.j_max)]);
   if (req.p_fall !== null && req.p_fall !== undefined) rows.push(["fall risk p_fall", fmt(req.p_fall, 3)]);
+  if (req.disturbance) rows.push(["DISTURBANCE to apply", `${req.disturbance.name}: ${req.disturbance.instruction}`]);
   if (req.fall_check) rows.push(["real falls so far", `${req.fall_check.observed} of ${req.fall_check.n} (the fall model expected ${fmt(req.fall_check.expected, 2)})` + (req.fall_check.under_predicts ? ` · WARNING: P = ${fmt(req.fall_check.p_value, 3)}, the model under-predicts this robot's falls` : "")]);
   return el("table", { class: "pred", id: "op-pred" }, ...rows.map(([k, v]) => el("tr", {}, el("th", {}, k), el("td", { class: "num" }, v))));
 }
