@@ -140,3 +140,39 @@ def test_cli_suite_errors(capsys):
     assert "given twice" in capsys.readouterr().err
     assert main(["evaluate", "--params", "FootAngleY.P=0.6", "--suite", "--suite-trials", "0"]) == 2
     assert "--suite-trials must be >= 1" in capsys.readouterr().err
+
+
+def test_real_suite_tells_the_backend_the_disturbance(tmp_path):
+    """On the real robot every suite trial's request carries its draw (the operator's instruction), the same
+    draw for both gain sets; a told cost enters the falls without recovery numbers."""
+    from mfgait.report.eval_real import run_real_evaluation
+    from mfgait.robot.base import RealResult
+
+    class Backend:
+        name = "fake"
+
+        def __init__(self):
+            self.requests = []
+
+        def run(self, request):
+            self.requests.append(request)
+            fell = request.disturbance is not None and request.params["FootAngleY.P"] > 1.0
+            return RealResult(kind="fall") if fell else RealResult(kind="cost", cost=0.05)
+
+        def close(self):
+            pass
+
+    setup = EvalSetup(["FootAngleY.P"], {"FootAngleY.P": 1.5}, {"FootAngleY.P": 0.5}, {}, world="real",
+                      penalty={"s": 7.5, "gamma": 6.0, "lam": 0.75, "theta_max": [4.0]},
+                      trials=1, traces=0, obstacle_trials=0, suite=["push_10N"], suite_trials=2)
+    be = Backend()
+    res = run_real_evaluation(setup, tmp_path, be, say=lambda m: None)
+    suite_reqs = [r for r in be.requests if r.disturbance is not None]
+    assert len(suite_reqs) == 4 and all(r.disturbance["name"] == "push_10N" for r in suite_reqs)
+    assert all("push the trunk 10 N" in r.title for r in suite_reqs)
+    by_seed: dict[int, list] = {}
+    for r in suite_reqs:
+        by_seed.setdefault(r.seed, []).append(r.disturbance)
+    assert all(len(v) == 2 and v[0] == v[1] == draw_disturbance("push_10N", s).to_dict() for s, v in by_seed.items())
+    s = res["suite"]["classes"]["push_10N"]
+    assert s["optimized"]["falls"] == 2 and s["default"]["falls"] == 0 and s["default"]["recovered"] == 0
