@@ -56,7 +56,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def parse_assignments(items: list[str] | None, option: str) -> dict[str, float]:
     """``["FootAngleY.P=0.3", ...]`` -> dict, validating gain names and values."""
-    from mfgait.experiment.config import GAIN_NAMES
+    from mfgait.gait.feedback import GAIN_NAMES
 
     out: dict[str, float] = {}
     for item in items or []:

@@ -22,13 +22,13 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from mfgait.errors import ConfigError
 from mfgait.gait.config import GaitConfig
 from mfgait.gait.engine import GaitEngine
 from mfgait.gait.feedback import GAIN_NAMES, ExpectedAngles, FeedbackConfig, FusedFeedback, GainMatrix
 from mfgait.gait.poses import JOINT_NAMES
 from mfgait.gait.trial_log import TrialLog
 from mfgait.sim.model import RobotIndex, place_in_pose
+from mfgait.sim.protocol import TrialConfig
 from mfgait.sim.robot_description import DEFAULT_ROBOT, RobotDescription, load_robot
 from mfgait.sim.world import WorldConfig, get_world
 
@@ -46,39 +46,6 @@ DEFAULT_GAINS: dict[str, float] = {
 
 #: Expected fused angles of the default robot (its robot.toml [expected]; benchmarks/fit_expected.py).
 DEFAULT_EXPECTED = load_robot(DEFAULT_ROBOT).expected
-
-
-@dataclass(frozen=True)
-class TrialConfig:
-    """Trial protocol (durations in s; gcv in [-1, 1]; fall limits)."""
-
-    settle: float = 0.5
-    walk_in_place: float = 3.0
-    walk_forward: float = 10.0
-    gcv_x: float = 1.0  # forward command of the forward phase
-    gcv_y: float = 0.0
-    gcv_z: float = 0.0
-    fall_tilt: float = 0.8  # rad of trunk tilt from upright
-    fall_height: float | None = None  # m, trunk origin height (None: the robot's [trial] fall_height)
-
-    def validate(self, source: str = "<trial>") -> None:
-        for n in ("settle", "walk_in_place", "walk_forward"):
-            v = getattr(self, n)
-            if not (isinstance(v, int | float) and math.isfinite(v) and 0 <= v <= 600):
-                raise ConfigError(f"{source}: trial duration {n} must be in [0, 600] s, got {v!r}")
-        if self.walk_in_place + self.walk_forward < 0.1:
-            raise ConfigError(f"{source}: walk_in_place + walk_forward must be >= 0.1 s, got "
-                              f"{self.walk_in_place!r} + {self.walk_forward!r}")
-        for n in ("gcv_x", "gcv_y", "gcv_z"):
-            v = getattr(self, n)
-            if not (isinstance(v, int | float) and -1 <= v <= 1):
-                raise ConfigError(f"{source}: {n} must be in [-1, 1], got {v!r}")
-        if not 0.1 <= self.fall_tilt <= 1.5:
-            raise ConfigError(f"{source}: fall_tilt must be in [0.1, 1.5] rad, got {self.fall_tilt!r}")
-
-    @property
-    def duration(self) -> float:
-        return self.walk_in_place + self.walk_forward
 
 
 @dataclass

@@ -1,0 +1,59 @@
+"""``[model]``: the GP hyperparameters in the thesis's parametrization (Eq. 5.13) and the MAP fit's prior."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from mfgait.experiment.config.table import Table
+
+# = mfgait.bo.kernels.KERNELS and mfgait.bo.cost_transform.TRANSFORMS (tested equal), not imported from there
+# while importing mfgait.bo loads all of it
+KERNELS = ("rq", "se", "matern52")
+TRANSFORMS = ("log", "identity")
+MODEL_PRIORS = ("auto", "data", "config")
+
+
+@dataclass
+class ModelConfig:
+    """[model]: GP hyperparameters in the thesis's parametrization (5.13)."""
+
+    kernel: str = "rq"
+    s_tot: float = 10.0
+    kappa: float = 0.6
+    lengthscales: list[float] | None = None  # None: theta_max / 8 per dimension
+    alpha: float = 0.25
+    noise_sim: float = 0.1298
+    noise_real: float = 5.3515
+    mu_sim: float = 0.0
+    mu_eps: float = 0.0
+    fit: bool = True  # MAP refit of lengthscales, signal stds and noises at every proposal (false: thesis, fixed)
+    prior: str = "auto"  # centre of the fit's prior: "data" (scaled by the history), "config" (the values above),
+    # "auto": "config" when [model] s_tot is set (by the config or a calibration file, i.e. measured), else "data"
+    s_tot_given: bool = False
+    transform: str | None = None  # "log" (GP of log J) or "identity"; None: log with falls = constraint
+
+
+def parse_model(data: Any, path: Path, n_parameters: int) -> ModelConfig:
+    d = ModelConfig()
+    mt = Table(path, "model", data)
+    model = ModelConfig(
+        kernel=mt.string("kernel", d.kernel, KERNELS),
+        s_tot=mt.number("s_tot", d.s_tot, positive=True),
+        kappa=mt.number("kappa", d.kappa, nonneg=True),
+        lengthscales=mt.finite_list("lengthscales", n_parameters, positive=True),
+        alpha=mt.number("alpha", d.alpha, positive=True),
+        noise_sim=mt.number("noise_sim", d.noise_sim, positive=True),
+        noise_real=mt.number("noise_real", d.noise_real, positive=True),
+        mu_sim=mt.number("mu_sim", d.mu_sim),
+        mu_eps=mt.number("mu_eps", d.mu_eps),
+        fit=mt.boolean("fit", d.fit),
+        prior=mt.string("prior", d.prior, MODEL_PRIORS),
+        s_tot_given=mt.has("s_tot"),
+        transform=mt.string("transform", d.transform, TRANSFORMS),
+    )
+    if model.kappa > 1:
+        raise mt.error("kappa", model.kappa, "must be in [0, 1] (Eq. 5.13)")
+    mt.finish()
+    return model

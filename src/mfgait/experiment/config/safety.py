@@ -1,0 +1,35 @@
+"""``[safety]``: the thresholds of the fall constraint (mfgait.bo.safety)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from mfgait.experiment.config.table import Table
+
+
+@dataclass
+class SafetyConfig:
+    """[safety]: the fall constraint (``[cost] falls = "constraint"``): a real trial only where the predicted
+    P_real(fall) <= p_fall_real; the recommendation only where P_real(fall) <= p_fall_recommend; with
+    robustness probes ([sim] probes) both also need P_probe(fall) <= p_probe_fall (mfgait.bo.safety)."""
+
+    p_fall_real: float = 0.05
+    p_fall_recommend: float = 0.05
+    p_probe_fall: float = 0.1
+    fit_fall_model: bool = False  # type-II MAP fit of the fall classifier's lengthscales (mfgait.bo.fall_fit)
+
+
+def parse_safety(data: Any, path: Path) -> SafetyConfig:
+    d = SafetyConfig()
+    sf = Table(path, "safety", data)
+    safety = SafetyConfig(p_fall_real=sf.number("p_fall_real", d.p_fall_real, positive=True),
+                          p_fall_recommend=sf.number("p_fall_recommend", d.p_fall_recommend, positive=True),
+                          p_probe_fall=sf.number("p_probe_fall", d.p_probe_fall, positive=True),
+                          fit_fall_model=sf.boolean("fit_fall_model", d.fit_fall_model))
+    for key in ("p_fall_real", "p_fall_recommend", "p_probe_fall"):
+        if getattr(safety, key) > 1.0:
+            raise sf.error(key, getattr(safety, key), "a probability must be in (0, 1]")
+    sf.finish()
+    return safety
