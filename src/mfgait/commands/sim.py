@@ -9,6 +9,10 @@ import os
 import sys
 from pathlib import Path
 
+from mfgait.sim.protocol import TrialConfig
+
+_TRIAL = TrialConfig()  # the protocol's defaults
+
 if sys.platform.startswith("linux"):  # headless rendering (EGL); must be set before mujoco is imported
     os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -96,10 +100,14 @@ def _world_args(p: argparse.ArgumentParser, multiple: bool = False) -> None:
 
 
 def _trial_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--settle", type=float, default=0.5, help="seconds standing before walking (default 0.5)")
-    p.add_argument("--walk-in-place", type=float, default=3.0, help="seconds on the spot (default 3)")
-    p.add_argument("--walk-forward", type=float, default=10.0, help="seconds forward (default 10)")
-    p.add_argument("--gcv-x", type=float, default=1.0, help="forward command in [-1, 1] (default 1)")
+    p.add_argument("--settle", type=float, default=_TRIAL.settle,
+                   help=f"seconds standing before walking (default {_TRIAL.settle:g})")
+    p.add_argument("--walk-in-place", type=float, default=_TRIAL.walk_in_place,
+                   help=f"seconds on the spot (default {_TRIAL.walk_in_place:g})")
+    p.add_argument("--walk-forward", type=float, default=_TRIAL.walk_forward,
+                   help=f"seconds forward (default {_TRIAL.walk_forward:g})")
+    p.add_argument("--gcv-x", type=float, default=_TRIAL.gcv_x,
+                   help=f"forward command in [-1, 1] (default {_TRIAL.gcv_x:g})")
 
 
 def _parse_assignments(items: list[str], flag: str) -> dict[str, float]:

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from mfgait.robot.outcome import DEFAULT_RUNNER
+from mfgait.sim.protocol import TrialConfig
 
 WIDTH, HEIGHT, FPS = 400, 300, 15  # a 13.5 s trial: about 200 frames, a GIF of a few MB
 
@@ -42,8 +43,8 @@ def video_spec(config: dict, params: dict[str, float], seed: int) -> dict[str, A
         "gains": gains,
         "seed": int(seed),
         "world": {} if custom else dict(sim.get("world") or {}),
-        "protocol": {"walk_in_place": float(cost.get("walk_in_place", 3.0)),
-                     "walk_forward": float(cost.get("walk_forward", 10.0))},
+        "protocol": {"walk_in_place": float(cost.get("walk_in_place", TrialConfig.walk_in_place)),
+                     "walk_forward": float(cost.get("walk_forward", TrialConfig.walk_forward))},
         "note": (f"the study's simulation is the custom runner {runner!r}; this is mfgait's MuJoCo simulation "
                  "(default world) at the same gains") if custom else None,
     }

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from mfgait.cost.penalty import Penalty
 from mfgait.errors import ConfigError
 from mfgait.jsonsafe import to_jsonable
 from mfgait.report import eval_figures as EF
@@ -20,6 +21,7 @@ from mfgait.report.eval_run import EvalSetup, plan_jobs, run_jobs
 from mfgait.report.evaluation import PLANE_ANGLE, EvalTrace, group_stats, improvement, mean_abs_deviation
 from mfgait.report.figures import THESIS_PENALTY
 from mfgait.report.robustness import format_suite, suite_html
+from mfgait.sim.protocol import TrialConfig
 
 
 def gait_default_gains() -> dict[str, float]:
@@ -41,7 +43,8 @@ def gait_default_gains() -> dict[str, float]:
 def config_facts(cfg: dict[str, Any] | None, world: str) -> dict[str, Any]:
     """Plane, fixed gains, penalty, protocol, world overrides and parameter defaults of a config dict."""
     facts: dict[str, Any] = {"plane": "sagittal", "fixed_gains": {}, "penalty": None, "defaults": {},
-                             "walk_in_place": 3.0, "walk_forward": 10.0, "overrides": {}}
+                             "walk_in_place": TrialConfig.walk_in_place, "walk_forward": TrialConfig.walk_forward,
+                             "overrides": {}}
     if not cfg:
         return facts
     facts["plane"] = cfg.get("plane", "sagittal")
@@ -52,10 +55,10 @@ def config_facts(cfg: dict[str, Any] | None, world: str) -> dict[str, Any]:
     if tmax is None and params:
         tmax = [float(p["high"]) for p in params]
     if cost:
-        facts["penalty"] = {"s": float(cost.get("s", 7.5)), "gamma": float(cost.get("gamma", 6.0)),
-                            "lam": float(cost.get("lam", 0.75)), "theta_max": tmax}
-        facts["walk_in_place"] = float(cost.get("walk_in_place", 3.0))
-        facts["walk_forward"] = float(cost.get("walk_forward", 10.0))
+        facts["penalty"] = {"s": float(cost.get("s", Penalty.s)), "gamma": float(cost.get("gamma", Penalty.gamma)),
+                            "lam": float(cost.get("lam", Penalty.lam)), "theta_max": tmax}
+        facts["walk_in_place"] = float(cost.get("walk_in_place", TrialConfig.walk_in_place))
+        facts["walk_forward"] = float(cost.get("walk_forward", TrialConfig.walk_forward))
     facts["defaults"] = {p["name"]: float(p["default"]) for p in params if p.get("default") is not None}
     section = "real" if world == "proxy" else "sim"
     facts["overrides"] = dict((cfg.get(section) or {}).get("world") or {})

@@ -32,6 +32,7 @@ import numpy as np
 
 from mfgait.errors import ConfigError
 from mfgait.report.evaluation import EvalTrace, trace_from_log
+from mfgait.sim.protocol import TrialConfig
 
 DEFAULT_LOG_RUNNER = "mfgait.report.eval_run:mujoco_log_runner"
 GROUPS = ("optimized", "default")
@@ -148,8 +149,8 @@ class EvalSetup:
     overrides: dict[str, Any] = field(default_factory=dict)
     penalty: dict[str, Any] = field(default_factory=dict)
     penalty_origin: str = ""
-    walk_in_place: float = 3.0
-    walk_forward: float = 10.0
+    walk_in_place: float = TrialConfig.walk_in_place
+    walk_forward: float = TrialConfig.walk_forward
     long_duration: float = 25.0
     trials: int = 15
     traces: int = 5  # trials shown in the time, phase and average plots, and long trials

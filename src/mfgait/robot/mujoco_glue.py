@@ -8,13 +8,15 @@ from mfgait.cost import log_integral
 from mfgait.robot.outcome import TrialFunction, TrialOutcome
 from mfgait.sim import SimRunner, TrialConfig
 
+_PROTOCOL = TrialConfig()
+
 
 def make_trial_function(world: str, overrides: dict[str, Any], protocol: dict[str, float], plane: str
                         ) -> TrialFunction:
     """Build the world's model once; each call runs one seeded trial and returns its |e_P| integral."""
     runner = SimRunner(world, world_overrides=dict(overrides) or None)
-    trial_cfg = TrialConfig(walk_in_place=float(protocol.get("walk_in_place", 3.0)),
-                            walk_forward=float(protocol.get("walk_forward", 10.0)))
+    trial_cfg = TrialConfig(walk_in_place=float(protocol.get("walk_in_place", _PROTOCOL.walk_in_place)),
+                            walk_forward=float(protocol.get("walk_forward", _PROTOCOL.walk_forward)))
     trial_cfg.validate("[cost] trial protocol")
 
     def trial(gains: dict[str, float], seed: int) -> TrialOutcome:
