@@ -3,8 +3,10 @@ input) or the command backend (a fake robot script), then `mfgait evaluate` and 
 
 from __future__ import annotations
 
+import html
 import math
 import subprocess
+import sys
 import time
 
 import pytest
@@ -89,3 +91,112 @@ def test_end_of_input_waits_for_the_dashboard_that_serves_the_study(tmp_path):
     with Study.load(db) as s:
         assert s.trials[0].state == "complete" and s.trials[0].user_attrs["integral"] == 3.0
     assert not list(tmp_path.glob("s.db-dashboard.*"))  # the presence file went with the dashboard
+
+
+def _line(out: str, number: int) -> str:
+    return next(line for line in out.splitlines() if line.startswith(f"{number:3d}  real"))
+
+
+def test_random_search_progress_and_header(tmp_path, capsys):
+    cfg = write_config(tmp_path / "toy.toml", stop={"max_iter": 3, "max_real": 3})
+    db = tmp_path / "s.db"
+    code, out, _ = run_cli(["learn", cfg, "--study", db, "--method", "random"], "\n5\n\n\n3\n\n\n9\n\n", capsys)
+    assert code == 0, out
+    with Study.load(db) as s:
+        values = [t.value for t in s.trials]
+    # the best observed column includes the row's own trial (it used to show the best before it)
+    for k in range(3):
+        assert f"(best observed {min(values[:k + 1]):.3f})" in _line(out, k), (k, out)
+
+
+def test_random_search_header_describes_what_it_uses(tmp_path, capsys):
+    cfg = write_config(tmp_path / "toy.toml", stop={"max_iter": 1, "max_real": 1})
+    code, out, _ = run_cli(["learn", cfg, "--study", tmp_path / "s.db", "--method", "random"], "\n5\n\n", capsys)
+    assert code == 0, out
+    header = out.split("\n  0  real")[0]
+    assert "eps_kld" not in header and "learned constraint" not in header  # Random Search uses neither
+    assert "no KLD stop" in header and "without a fall constraint" in header
+
+
+FAILING = """import sys
+sys.exit(1)
+"""
+
+FALLING = """import os, sys
+log = os.environ["MFGAIT_LOG"]
+with open(log, "w") as fh:
+    fh.write("# the script's log of a trial in which the robot fell\\n")
+sys.exit(10)
+"""
+
+
+def test_repeated_failures_exit_with_status_3_not_bad_input(tmp_path, capsys):
+    script = tmp_path / "robot.py"
+    script.write_text(FAILING)
+    cfg = write_config(tmp_path / "toy.toml", real={"backend": "command", "command": [sys.executable, str(script)],
+                                                    "timeout": 60},
+                       stop={"max_iter": 5, "max_real": 5})
+    code, _, err = run_cli(["learn", cfg, "--study", tmp_path / "s.db", "--method", "random"], "", capsys)
+    assert code == 3, err
+    assert "3 trials in a row failed" in err
+
+
+def test_a_fall_told_by_exit_10_keeps_the_scripts_log(tmp_path, capsys):
+    script = tmp_path / "robot.py"
+    script.write_text(FALLING)
+    cfg = write_config(tmp_path / "toy.toml", real={"backend": "command", "command": [sys.executable, str(script)],
+                                                    "timeout": 60},
+                       stop={"max_iter": 1, "max_real": 1})
+    db = tmp_path / "s.db"
+    code, out, _ = run_cli(["learn", cfg, "--study", db, "--method", "random"], "", capsys)
+    assert code == 0, out
+    log = tmp_path / "s-trials" / "trial-0000.csv"
+    assert log.is_file()
+    code, _, err = run_cli(["report", db, "--out", tmp_path / "rep"], "", capsys)
+    assert code == 0, err
+    page = (tmp_path / "rep" / "index.html").read_text()
+    row = next(r for r in page.split("<tr") if "<td>0</td>" in r)
+    assert str(log.resolve()) in html.unescape(row)
+
+
+def test_resuming_without_the_original_set_names_what_the_study_keeps(tmp_path, capsys):
+    cfg = write_config(tmp_path / "toy.toml", stop={"max_iter": 2, "max_real": 2})
+    db = tmp_path / "s.db"
+    sets = ["--set", "stop.max_iter=1", "--set", "stop.max_real=1", "--set", "safety.p_fall_real=0.01"]
+    code, out, _ = run_cli(["learn", cfg, "--study", db, "--method", "random", *sets], "\n5\n\n", capsys)
+    assert code == 0 and "max_iter reached" in out, out
+    code, out, _ = run_cli(["learn", cfg, "--study", db, "--method", "random"], "", capsys)
+    assert code == 0, out
+    note = next(line for line in out.splitlines() if "keeps the settings it was created with" in line)
+    assert "[stop] max_iter = 1 (now 2)" in note and "[stop] max_real = 1 (now 2)" in note
+    assert "[safety] p_fall_real = 0.01 (now 0.05)" in note
+    code, out, _ = run_cli(["learn", cfg, "--study", db, "--method", "random", *sets], "", capsys)
+    assert code == 0 and "keeps the settings" not in out  # the same --sets: nothing to name
+
+
+def test_costs_figure_tells_failed_from_excluded(tmp_path, capsys):
+    from matplotlib.collections import PathCollection
+    from matplotlib.lines import Line2D
+
+    from mfgait.report.data import load_study_data
+    from mfgait.report.figures import draw_costs
+
+    cfg = write_config(tmp_path / "toy.toml", stop={"max_iter": 2, "max_real": 2})  # a skip is not spent
+    db = tmp_path / "s.db"
+    code, out, _ = run_cli(["learn", cfg, "--study", db, "--method", "random"], "\n5\n\nskip\n\n3\n\n", capsys)
+    assert code == 0, out
+    assert run_cli(["trials", db, "--exclude", "2", "--why", "a cable pulled the robot"], "", capsys)[0] == 0
+    assert run_cli(["report", db, "--out", tmp_path / "rep"], "", capsys)[0] == 0
+    assert (tmp_path / "rep" / "costs.png").is_file()
+    with Study.load(db) as s:
+        assert [t.state for t in s.trials] == ["complete", "fail", "excluded"]
+        excluded_cost = s.trials[2].value
+    ax = draw_costs(load_study_data(str(db))).axes[0]
+    _, labels = ax.get_legend_handles_labels()
+    fail = [ln for ln in ax.lines if isinstance(ln, Line2D) and list(ln.get_xdata()) == [1, 1]]
+    at_2 = [c for c in ax.collections if isinstance(c, PathCollection) and len(c.get_offsets())
+            and list(c.get_offsets()[:, 0]) == [2]]
+    assert len(fail) == 1 and fail[0].get_label() == "fail trial (no cost)"
+    assert not [ln for ln in ax.lines if list(ln.get_xdata()) == [2, 2]]  # excluded: not a "no cost" line
+    assert len(at_2) == 1 and at_2[0].get_offsets()[0, 1] == pytest.approx(excluded_cost)
+    assert "excluded (cost kept, not in the model)" in labels

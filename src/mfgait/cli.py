@@ -45,7 +45,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return int(args.func(args) or 0)
     except MfgaitError as exc:
         print(f"mfgait {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        return int(getattr(exc, "exit_status", 2))
     except KeyboardInterrupt:
         print(f"mfgait {args.command}: interrupted; everything told so far is stored.", file=sys.stderr)
         return 130

@@ -1,8 +1,8 @@
 """Error types shown to users.
 
 Every error that a user can cause (bad config, bad log, bad CLI value, bad study file) is raised as a
-subclass of :class:`MfgaitError`. The CLI prints ``error: <message>`` for these and exits with status 2;
-it never shows a traceback for them.
+subclass of :class:`MfgaitError`. The CLI prints ``error: <message>`` for these and exits with the error's
+``exit_status`` (2, bad input, unless a subclass says otherwise); it never shows a traceback for them.
 """
 
 from __future__ import annotations
@@ -10,6 +10,8 @@ from __future__ import annotations
 
 class MfgaitError(Exception):
     """Base class for errors caused by user input or user files."""
+
+    exit_status = 2  # the CLI's exit status for this error
 
 
 class ConfigError(MfgaitError, ValueError):
@@ -30,6 +32,13 @@ class LogFormatError(MfgaitError, ValueError):
 
 class BackendError(MfgaitError):
     """A real-trial backend (operator console, external command) failed."""
+
+
+class RepeatedFailures(BackendError):
+    """Learning stopped because several trials in a row failed (the backend or the robot, not the input):
+    exit status 3, so that a script can tell it from bad input (2)."""
+
+    exit_status = 3
 
 
 class AbortRequested(MfgaitError):

@@ -38,7 +38,7 @@ import time
 from typing import TextIO
 
 from mfgait import interrupts
-from mfgait.errors import AbortRequested, BackendError
+from mfgait.errors import AbortRequested, RepeatedFailures
 from mfgait.experiment.learn import MAX_CONSECUTIVE_FAILURES, Learner, LearnSummary, SimAsReal
 from mfgait.robot.base import RealBackend, RealRequest, RealResult
 from mfgait.study import Trial
@@ -164,7 +164,7 @@ class AsyncLearner(Learner):
             evaluated += 1
             fails[source] = 0 if ok else fails[source] + 1
             if fails[source] >= MAX_CONSECUTIVE_FAILURES:
-                raise BackendError(f"{fails[source]} {source} trials in a row failed (last: "
+                raise RepeatedFailures(f"{fails[source]} {source} trials in a row failed (last: "
                                    f"{study.trial(number).reason}); stopping. Fix it and rerun the same command.")
 
         while True:

@@ -22,7 +22,7 @@ import numpy as np
 from mfgait import interrupts
 from mfgait.bo.fall_calibration import FallCalibration
 from mfgait.bo.fall_calibration import check as check_fall_calibration
-from mfgait.errors import AbortRequested, BackendError, ConfigError, MfgaitError, StorageError
+from mfgait.errors import AbortRequested, ConfigError, MfgaitError, RepeatedFailures, StorageError
 from mfgait.experiment import costing
 from mfgait.experiment.config import ExperimentConfig
 from mfgait.experiment.executors import check_executor
@@ -191,6 +191,28 @@ def _cost_setup_difference(cfg: ExperimentConfig, stored: dict) -> tuple[str, An
     return None
 
 
+# the options a study fixes when it is created (study_options), by the config key they come from
+_KEPT_OPTIONS = (("p_fall_real", "[safety] p_fall_real"), ("p_fall_recommend", "[safety] p_fall_recommend"),
+                 ("p_probe_fall", "[safety] p_probe_fall"), ("fall_model", "[safety] fit_fall_model"),
+                 ("transform", "[model] transform"), ("source_rule", "[sources] rule"))
+
+
+def kept_settings(cfg: ExperimentConfig, study: Study, method: str) -> list[tuple[str, Any, Any]]:
+    """The settings a resumed study keeps from its creation although ``cfg`` (with its ``--set``s) now differs:
+    (config key, the study's value, the config's value) for the stop rule and the model options of
+    :func:`study_options` (the cost setup is refused instead, and the GP model has its own note)."""
+    out: list[tuple[str, Any, Any]] = []
+    now, stored = study_options(cfg, method), study.options
+    for key, name in _KEPT_OPTIONS:
+        a, b = stored.get(key), now.get(key)
+        # a key missing in an older study means its default then (only fall_model is stored only when set)
+        if a != b and (key in stored or key == "fall_model"):
+            out.append((name, a, b))
+    st_now, st_old = cfg.stop_rule().to_dict(), study.stop.to_dict()
+    out += [(f"[stop] {k}", st_old.get(k), v) for k, v in st_now.items() if st_old.get(k) != v]
+    return out
+
+
 def with_study_model(cfg: ExperimentConfig, study: Study) -> ExperimentConfig:
     """A copy of ``cfg`` whose prior means are the study's stored ones (J_max, 5.11, must use the model the
     study was created with, even if a calibration file appeared since)."""
@@ -341,7 +363,7 @@ class Learner:
             else:
                 failures += 1
                 if failures >= MAX_CONSECUTIVE_FAILURES:
-                    raise BackendError(
+                    raise RepeatedFailures(
                         f"{failures} trials in a row failed (last: {study.trial(trial.number).reason}); "
                         "stopping. Fix the backend and rerun the same command to go on."
                     )
@@ -495,12 +517,18 @@ class Learner:
         sim = f"sim = {cfg.sim.average} of {cfg.sim.trials} trials {_where(self.sim)}; "
         self.say(f"  sources: {srcs}; {sim if 'sim' in s.sources else ''}real = {cfg.real.backend}")
         st = s.stop
-        self.say(f"  stop: eps_kld={st.eps_kld} after {st.min_iter} it, max_iter={st.max_iter}, "
-                 f"max_real={st.max_real}, max_cost={st.max_cost}")
-        if s.fall_mode == "constraint":
+        if s.method == "random":  # no model: no KLD (5.14) to stop on, no fall constraint to respect
+            self.say(f"  stop: max_iter={st.max_iter}, max_real={st.max_real}, max_cost={st.max_cost} (Random Search "
+                     "has no model, so no KLD stop)")
+            self.say("  falls: recorded, not modelled (Random Search proposes uniformly, without a fall constraint); "
+                     "its recommendation is the best observed real trial")
+        else:
+            self.say(f"  stop: eps_kld={st.eps_kld} after {st.min_iter} it, max_iter={st.max_iter}, "
+                     f"max_real={st.max_real}, max_cost={st.max_cost}")
+        if s.method != "random" and s.fall_mode == "constraint":
             self.say(f"  falls: a learned constraint (real trials only where P(fall) <= "
                      f"{s.options.get('p_fall_real', 0.05):g}); cost model: {s.options.get('transform', 'identity')}")
-        else:
+        elif s.method != "random":
             self.say("  falls: clipped to J_max (the thesis)")
         if cfg.calibration_path:
             self.say(f"  model from calibration file {cfg.calibration_path}")
@@ -534,12 +562,14 @@ class Learner:
         kr, kf = t.info.get("kld_raw"), t.info.get("kld_filtered")
         kld = f"{_g(kr)}/{_g(kf)}"
         rec = t.info.get("recommendation") or {}
-        if rec.get("x") is not None:
+        if rec.get("x") is not None and rec.get("mean") is not None:
             rx = "[" + ", ".join(f"{v:.3f}" for v in rec["x"]) + "]"
-            if rec.get("mean") is not None:
-                rtxt = f"{rx} -> {rec['mean']:.3f} +- {rec.get('std') or 0.0:.2f}"
-            else:
-                rtxt = f"{rx} (best observed {rec.get('best_observed_y'):.3f})"
+            rtxt = f"{rx} -> {rec['mean']:.3f} +- {rec.get('std') or 0.0:.2f}"
+        elif rec.get("mean") is None and (best := self.study.best_real()) is not None:
+            # no model (Random Search): the recommendation is the best observed real trial, including this row's
+            # (the proposal's stored one was made before this trial was told)
+            rx = "[" + ", ".join(f"{v:.3f}" for v in best.params.values()) + "]"
+            rtxt = f"{rx} (best observed {best.value:.3f})"
         else:
             rtxt = "-"
         max_real = self.study.stop.max_real
@@ -693,6 +723,12 @@ def learn(
     note = None
     if not new and study.model.to_dict() != cfg.model_spec().to_dict():
         note = "note: the study keeps the GP model it was created with (the config's [model] now differs)"
+    kept = [] if new else kept_settings(cfg, study, method)
+    if kept:
+        note = (note + "\n" if note else "") + (
+            "note: the study keeps the settings it was created with, where the config (with this run's --set) now "
+            "differs: " + "; ".join(f"{k} = {a!r} (now {b!r})" for k, a, b in kept)
+            + ". Run with the same --set (or config) to go on as created, or use --study for a new study")
     cfg = with_study_model(cfg, study)
     own_sim = sim is None and "sim" in study.sources
     if own_sim:

@@ -8,6 +8,7 @@ purple, lower bound grey, minimum estimate green, stop marker magenta.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -233,6 +234,8 @@ def fig_evaluations(path: Path, counts: dict[str, np.ndarray]) -> Path:
 
 
 NOT_EVALUATED = ("waiting", "running", "complete")
+# trials without a cost in the costs figure, one line style per state (an excluded trial keeps its cost: a marker)
+GAP_STYLE = {"fail": ("tab:red", ":"), "abandoned": ("0.55", "-."), "excluded": ("0.35", "--")}
 
 
 def draw_costs(data: StudyData) -> Figure:
@@ -240,7 +243,9 @@ def draw_costs(data: StudyData) -> Figure:
 
     Falls are marked: a real trial whose robot fell (black x, its cost is J_max (5.12)) and a simulated
     evaluation in which k of its N runs fell (black ring, labelled k/N); the dashed lines are the sources'
-    J_max, the cost a fall is stored with. Trials without a cost (failed, abandoned, ...) are dotted lines.
+    J_max, the cost a fall is stored with. Trials without a cost are vertical lines, one style per state
+    (failed: red dotted, abandoned: grey dash-dotted); an excluded trial keeps its cost and is a hollow grey
+    square at it (it is not in the model).
     """
     done = data.complete()
     if not done:
@@ -270,12 +275,17 @@ def draw_costs(data: StudyData) -> Figure:
         for i, (t, k, n) in enumerate(partial):  # alternate above/below so neighbours stay readable
             ax.annotate(f"{k}/{n}", (t.number, t.cost), xytext=(4, 4 if i % 2 == 0 else -10),
                         textcoords="offset points", fontsize=6)
-    gaps = [t for t in data.trials if t.state not in NOT_EVALUATED]
+    excluded = [t for t in data.trials if t.state == "excluded" and t.cost is not None and math.isfinite(t.cost)]
+    ax.scatter([t.number for t in excluded], [t.cost for t in excluded], marker="s", s=40, facecolors="none",
+               edgecolors="0.35", linewidths=1.0, zorder=4, label="excluded (cost kept, not in the model)")
+    marked = {t.number for t in excluded}
+    gaps = [t for t in data.trials if t.state not in NOT_EVALUATED and t.number not in marked]
     seen: set[str] = set()
     for t in sorted(gaps, key=lambda t: t.number):
         label = f"{t.state} trial (no cost)" if t.state not in seen else None
         seen.add(t.state)
-        ax.axvline(t.number, color="0.6", lw=0.9, ls=":", label=label)
+        color, ls = GAP_STYLE.get(t.state, ("0.6", ":"))
+        ax.axvline(t.number, color=color, lw=0.9, ls=ls, label=label)
     ax.set_xlabel("trial number")
     ax.set_ylabel("cost (5.12)")
     ax.set_title("Cost of each trial by source")

@@ -117,9 +117,10 @@ class CommandBackend:
         if run.timed_out:
             raise TrialFailed(f"command timed out after {self.timeout:g} s (its process group was stopped with "
                               f"{', '.join(run.signals)}): {shown}; output in {err_path.name}")
-        if run.returncode == FALL_EXIT_STATUS:
-            detail["log_path"] = str(log_path) if log_path.exists() else None
-            return RealResult(kind="fall", detail=detail)
+        if run.returncode == FALL_EXIT_STATUS:  # a fall: the log the script wrote (if any) is the trial's log
+            written = str(log_path) if log_path.is_file() else None
+            detail["log_path"] = written
+            return RealResult(kind="fall", log_path=written, detail=detail)
         if run.returncode != 0:
             tail = stderr_tail.strip().splitlines()[-1:] or ["(no stderr output)"]
             raise TrialFailed(f"command exited with status {run.returncode}: {shown}; last stderr line: {tail[0]}")
