@@ -33,6 +33,7 @@ change only correlations, not the prior mean or variance.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -91,13 +92,34 @@ def _third_derivative(gp: FallGP) -> np.ndarray:
     return -n * s * (1.0 - s) * (1.0 - 2.0 * s)
 
 
+def laplace_gradient(gp: FallGP, K: np.ndarray, dK: Iterable[np.ndarray]) -> np.ndarray:
+    """The gradient of the fitted ``gp``'s Laplace log marginal (R&W 3.32) in hyperparameters t_j with
+    ``dK / dt_j`` the matrices of ``dK`` (R&W Alg. 5.1, lines 5-11; ``K`` the prior covariance of the data;
+    the prior mean is a constant, so ``f - m = K grad log p`` at the mode)."""
+    sW, L, a = gp.sW, gp.L, gp.grad  # at the mode a = K^-1 (f - m) = grad log p
+    # R = W^1/2 B^-1 W^1/2; C = L^-1 W^1/2 K; s2 = d log q / d f_hat = -1/2 diag(K - C^T C) dW/df, with
+    # dW/df = -d3 log p
+    R = sW[:, None] * cho_solve((L, True), np.diag(sW))
+    C = solve_triangular(L, sW[:, None] * K, lower=True)
+    s2 = 0.5 * (np.diag(K) - np.einsum("ij,ij->j", C, C)) * _third_derivative(gp)
+    g = []
+    for Cj in dK:
+        s1 = 0.5 * a @ Cj @ a - 0.5 * np.sum(R * Cj)
+        b = Cj @ a
+        s3 = b - K @ (R @ b)
+        g.append(s1 + s2 @ s3)
+    return np.array(g, dtype=float)
+
+
 def log_marginal_and_grad(gp: FallGP) -> tuple[float, np.ndarray]:
-    """The fitted ``gp``'s Laplace log marginal (R&W 3.32) and its gradient in its log lengthscales (R&W
-    Alg. 5.1, lines 5-11; the prior mean is a constant, so ``f - m = K grad log p`` at the mode)."""
+    """The fitted ``gp``'s Laplace log marginal (R&W 3.32) and its gradient in its log lengthscales, shared by
+    the sim and the error latent (:func:`laplace_gradient`)."""
     d = gp.dim
     m = gp.X.shape[0]
     if m == 0:
         return 0.0, np.zeros(d)
+    if not np.array_equal(gp.kernel.kernel_sim.lengthscales, gp.kernel.kernel_err.lengthscales):
+        raise ValueError("fall fit: the lengthscale fit needs one set of lengthscales for both latents")
     X, dl = gp.X, gp.delta
     K = gp.kernel(X, dl, X, dl)
     ls = gp.kernel.kernel_sim.lengthscales
@@ -105,20 +127,7 @@ def log_marginal_and_grad(gp: FallGP) -> tuple[float, np.ndarray]:
     diff2 = (Xs[:, None, :] - Xs[None, :, :]) ** 2  # (m, m, d): D_j
     # dK / d log l_j = F o D_j, D_j = (x_j - x'_j)^2 / l_j^2 (both parts share the profile and lengthscales)
     F = gp.kernel.kernel_sim.lengthscale_factor(K, diff2.sum(-1))
-    sW, L, a = gp.sW, gp.L, gp.grad  # at the mode a = K^-1 (f - m) = grad log p
-    # R = W^1/2 B^-1 W^1/2; C = L^-1 W^1/2 K; s2 = d log q / d f_hat = -1/2 diag(K - C^T C) dW/df, with
-    # dW/df = -d3 log p
-    R = sW[:, None] * cho_solve((L, True), np.diag(sW))
-    C = solve_triangular(L, sW[:, None] * K, lower=True)
-    s2 = 0.5 * (np.diag(K) - np.einsum("ij,ij->j", C, C)) * _third_derivative(gp)
-    g = np.empty(d)
-    for j in range(d):
-        Cj = F * diff2[:, :, j]
-        s1 = 0.5 * a @ Cj @ a - 0.5 * np.sum(R * Cj)
-        b = Cj @ a
-        s3 = b - K @ (R @ b)
-        g[j] = s1 + s2 @ s3
-    return gp.log_marginal, g
+    return gp.log_marginal, laplace_gradient(gp, K, (F * diff2[:, :, j] for j in range(d)))
 
 
 def fit_lengthscales(data: FallData, spec: FallSpec, centre: np.ndarray, widths: np.ndarray | None = None,

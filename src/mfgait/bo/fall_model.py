@@ -38,7 +38,7 @@ Hyperparameters (:class:`FallSpec`), not fitted (binary outcomes carry little in
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 
 import numpy as np
 from scipy.linalg import cho_solve, solve_triangular
@@ -96,7 +96,11 @@ class FallData:
 class FallSpec:
     """Hyperparameters of :class:`FallGP` (reasons in the module docstring). ``lengthscales=None``: the
     caller's (the cost model's) lengthscales. ``fit=True``: :func:`fit_fall_model` fits the ARD
-    lengthscales by type-II MAP around the caller's (:mod:`mfgait.bo.fall_fit`); the means and stds stay."""
+    lengthscales by type-II MAP around the caller's (:mod:`mfgait.bo.fall_fit`); the means and stds stay.
+    ``lengthscales_err=None``: the error latent has the sim latent's lengthscales. ``fit_err=True``:
+    :func:`fit_fall_model` fits the error latent's amplitude ``std_err`` and its lengthscales by type-II MAP
+    on the real outcomes (:mod:`mfgait.bo.fall_error_fit`), around ``std_err`` and the sim latent's
+    lengthscales."""
 
     mean_sim: float = -1.5
     mean_err: float = 0.0
@@ -107,6 +111,8 @@ class FallSpec:
     link: str = "probit"
     lengthscales: list[float] | None = None
     fit: bool = False
+    lengthscales_err: list[float] | None = None
+    fit_err: bool = False
 
     @classmethod
     def from_options(cls, options: dict | None) -> FallSpec:
@@ -116,8 +122,9 @@ class FallSpec:
         unknown = sorted(set(d) - known)
         if unknown:
             raise ValueError(f"unknown fall_model option(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
-        if not isinstance(d.get("fit", False), bool):
-            raise ValueError(f"fall_model option fit must be true or false, got {d['fit']!r}")
+        for key in ("fit", "fit_err"):
+            if not isinstance(d.get(key, False), bool):
+                raise ValueError(f"fall_model option {key} must be true or false, got {d[key]!r}")
         return cls(**d)
 
     def to_dict(self) -> dict:
@@ -150,13 +157,17 @@ class FallGP:
         if spec.link not in LINKS:
             raise ValueError(f"unknown fall-model link {spec.link!r}; choose one of {', '.join(LINKS)}")
         ls = np.asarray(spec.lengthscales if spec.lengthscales is not None else lengthscales, dtype=float)
+        ls_err = ls if spec.lengthscales_err is None else np.asarray(spec.lengthscales_err, dtype=float)
+        if ls_err.shape != ls.shape:
+            raise ValueError(f"fall model: {ls_err.size} error-latent lengthscales for {ls.size} parameters")
         self.spec = spec
         self.kernel = MultiFidelityKernel(make_kernel(spec.kernel, ls, spec.std_sim, spec.alpha),
-                                          make_kernel(spec.kernel, ls, spec.std_err, spec.alpha))
+                                          make_kernel(spec.kernel, ls_err, spec.std_err, spec.alpha))
         self.dim = int(ls.size)
         self.tol = float(tol)
         self.max_iter = int(max_iter)
         self.fall_fit = None  # set by fit_fall_model with FallSpec(fit=True): the lengthscale fit (bo.fall_fit)
+        self.error_fit = None  # set by fit_fall_model with FallSpec(fit_err=True): bo.fall_error_fit
         self.fit(FallData.empty(self.dim))
 
     def prior_mean(self, delta: np.ndarray) -> np.ndarray:
@@ -266,7 +277,10 @@ def fit_fall_model(data: FallData, lengthscales: np.ndarray, spec: FallSpec | No
 
     With ``spec.fit`` (and no fixed ``spec.lengthscales``) its lengthscales are the type-II MAP fit of
     :func:`mfgait.bo.fall_fit.fit_lengthscales` centred on ``lengthscales`` (``widths``: the box widths, the
-    cap of the fit's bounds); the result's ``fall_fit`` is that fit (None without it)."""
+    cap of the fit's bounds); the result's ``fall_fit`` is that fit (None without it). With ``spec.fit_err``
+    the error latent's amplitude and lengthscales are then fitted on top of these lengthscales
+    (:func:`mfgait.bo.fall_error_fit.fit_error_latent`); the result's ``error_fit`` is that fit (None
+    without it) and its ``spec`` carries the fitted ``std_err`` and ``lengthscales_err``."""
     spec = spec or FallSpec()
     ls = np.asarray(lengthscales, dtype=float)
     fit = None
@@ -275,6 +289,13 @@ def fit_fall_model(data: FallData, lengthscales: np.ndarray, spec: FallSpec | No
 
         fit = fit_lengthscales(data, spec, ls, widths)
         ls = fit.lengthscales
+    err = None
+    if spec.fit_err:
+        from mfgait.bo.fall_error_fit import fit_error_latent
+
+        err = fit_error_latent(data, spec, ls, widths)
+        spec = replace(spec, std_err=err.std_err, lengthscales_err=err.lengthscales_err.tolist(), fit_err=False)
     gp = FallGP(spec, ls).fit(data)
     gp.fall_fit = fit
+    gp.error_fit = err
     return gp

@@ -128,6 +128,8 @@ class Models:
                               "p_fall_real": self.safety.p_fall_real, "p_safe": self.safety.p_safe}
             if fgp.fall_fit is not None:  # FallSpec(fit=True): the fitted lengthscales against the cost model's
                 self.fall_info["fit"] = fgp.fall_fit.info()
+            if fgp.error_fit is not None:  # FallSpec(fit_err=True): the error latent fitted on the real outcomes
+                self.fall_info["error_fit"] = fgp.error_fit.info()
             if pgp is not None:
                 self.fall_info["probe"] = {"n": len(probe), "falls": float(probe.k.sum()),
                                            "trials": float(probe.n.sum()), "converged": pgp.converged,
