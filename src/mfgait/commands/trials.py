@@ -70,7 +70,12 @@ def run(args: argparse.Namespace) -> int:
             t = study.exclude(args.exclude, why)
             print(f"trial {t.number} excluded from the model (cost {t.value:g} kept): {why}")
         trials = study.trials
-        print(f"study {args.study}: {len(trials)} trials" + (f" (read-only: {study.read_only})"
-                                                                if study.read_only else ""))
+        best = ""
+        if any(t.source == "real" for t in study.complete_trials()):
+            b = study.best_real()
+            best = "; best observed real: " + ("none, the robot fell in every complete real trial" if b is None
+                                               else f"#{b.number} cost {b.value:.4f} (a fall never counts)")
+        print(f"study {args.study}: {len(trials)} trials" + best + (f" (read-only: {study.read_only})"
+                                                                       if study.read_only else ""))
         print(format_trials(trials))
     return 0

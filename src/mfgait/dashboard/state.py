@@ -2,7 +2,8 @@
 
 ``study_state`` is what ``GET /api/study`` returns: settings, evaluations per source and state, the cost
 used of the budget, the stop rule's state (raw and filtered KLD (5.14), (5.15) against eps), the time
-per evaluation, the last recommendation and the pending trials with their operator channel.
+per evaluation, the last recommendation, the best observed real trial (``best_real``: never one in which the
+robot fell, :meth:`mfgait.study.Study.best_real`) and the pending trials with their operator channel.
 ``trial_rows`` is ``GET /api/trials``: one row per trial.
 """
 
@@ -91,6 +92,11 @@ def study_state(study: Study) -> dict[str, Any]:
     for t in reversed(trials):
         if isinstance(t.info.get("recommendation"), dict):
             last_rec = {"after_trials": t.info.get("n_history"), "at_trial": t.number, **t.info["recommendation"]}
+            # the best observed real trial of that history, never a fall (also for records stored before falls
+            # were left out of it)
+            then = study.best_real([d for d in done if d.number < t.number])
+            last_rec.update(best_observed_x=None if then is None else then.x.tolist(),
+                            best_observed_y=None if then is None else then.value)
             if p_fall(t) is not None and "p_fall" not in last_rec:
                 last_rec["proposal_p_fall"] = p_fall(t)
             break
@@ -102,6 +108,7 @@ def study_state(study: Study) -> dict[str, Any]:
             row["proposal"] = {k: t.info.get(k) for k in ("acq", "dH", "dH_selected", "p_fall") if k in t.info}
             pending.append(row)
     eps = stop.get("eps_kld")
+    best = study.best_real(done)
     return to_jsonable({
         "name": study.name,
         "path": str(study.path),
@@ -124,6 +131,7 @@ def study_state(study: Study) -> dict[str, Any]:
                 "last_filtered": study.last_kld_filtered(), "series": kld},
         "timing": {s: _timing(trials, s) for s in study.sources},
         "recommendation": last_rec,
+        "best_real": None if best is None else {"number": best.number, "value": best.value, "params": best.params},
         "pending": pending,
         "now": datetime.now(UTC).isoformat(timespec="seconds"),
     })

@@ -637,6 +637,8 @@ class Learner:
         if sm.best_real:
             xs = ", ".join(f"{n}={v:.4f}" for n, v in sm.best_real["params"].items())
             self.say(f"  best observed real: #{sm.best_real['number']} {xs} cost {sm.best_real['cost']:.3f}")
+        elif any(t.source == "real" for t in self.study.complete_trials()):
+            self.say("  best observed real: none, the robot fell in every real trial (a fall is never the best)")
         self.say(f"  study: {self.study.path}")
 
 

@@ -36,21 +36,20 @@ def study_recommendation(data: StudyData) -> dict | None:
 
     For a loaded study this is :meth:`mfgait.study.Study.recommend` (what its next ``ask`` would store: the
     optimizer's own models, with the fall constraint in ``constraint`` mode). Random Search returns its best
-    real point (Algorithm 1). Otherwise (no recommendation now, e.g. no point safe enough yet, or data built
-    by hand): the recommendation stored with the newest trial that has one. It is never recomputed here with
-    another model than the optimizer's.
+    real point (Algorithm 1) among the trials that did not fall. Otherwise (no recommendation now, e.g. no
+    point safe enough yet, or data built by hand): the recommendation stored with the newest trial that has
+    one. It is never recomputed here with another model than the optimizer's.
     """
     now = data.extra.get("recommendation_now")
     if isinstance(now, dict) and now.get("x") is not None:
         return dict(now, origin="recomputed by the study from all complete trials")
-    X, delta, y = data.arrays()
-    real = delta == 1
     if data.method == "random":
-        if not real.any():
+        best = summarize(data).best_real  # never a trial in which the robot fell
+        if best is None:
             return None
-        i = int(np.argmin(np.where(real, y, np.inf)))
-        return {"x": X[i].tolist(), "mean": None, "std": None, "best_observed_x": X[i].tolist(),
-                "best_observed_y": float(y[i]), "origin": "best real trial (Random Search)"}
+        x = [float(best["params"][n]) for n in data.param_names]
+        return {"x": x, "mean": None, "std": None, "best_observed_x": x, "best_observed_y": float(best["cost"]),
+                "origin": f"best real trial without a fall, #{best['number']} (Random Search)"}
     for t in sorted(data.trials, key=lambda t: t.number, reverse=True):
         stored = t.info.get("recommendation")
         if isinstance(stored, dict) and stored.get("x") is not None:

@@ -129,8 +129,9 @@ def trial_fell(t: TrialRecord) -> bool:
 
 
 def running_best(trials: list[TrialRecord], source: str) -> tuple[np.ndarray, np.ndarray]:
-    """(trial numbers, best cost so far) over the complete trials of ``source``."""
-    done = [t for t in trials if t.is_complete and t.source == source]
+    """(trial numbers, best cost so far) over the complete trials of ``source``; for the real source without the
+    trials in which the robot fell (:func:`trial_fell`: a fall is never the best observed real trial)."""
+    done = [t for t in trials if t.is_complete and t.source == source and not (source == "real" and trial_fell(t))]
     if not done:
         return np.zeros(0, dtype=int), np.zeros(0)
     nums = np.array([t.number for t in done], dtype=int)
@@ -148,7 +149,7 @@ class Summary:
     total_cost: float  # sum of u_i over complete evaluations (the study's cost budget measure)
     stop_reason: str | None
     recommendation: dict | None
-    best_real: dict | None  # {"number", "cost", "params"}
+    best_real: dict | None  # {"number", "cost", "params"}: the lowest-cost real trial that did not fall
     real_falls: int = 0  # real trials in which the robot fell (user_attrs "fell")
     sim_falls: int = 0  # simulated runs that fell, over all sim evaluations (user_attrs "falls")
 
@@ -182,7 +183,7 @@ def summarize(data: StudyData, recommendation: dict | None = None) -> Summary:
         if t.is_complete:
             complete[t.source] = complete.get(t.source, 0) + 1
     total = float(sum(complete[s] * float(data.costs.get(s, 0.0)) for s in complete))
-    real = [t for t in data.trials if t.is_complete and t.source == "real"]
+    real = [t for t in data.trials if t.is_complete and t.source == "real" and not trial_fell(t)]  # never a fall
     best = None
     if real:
         b = min(real, key=lambda t: (t.cost, t.number))

@@ -380,11 +380,14 @@ class Study:
                          probe)
         return X, delta, y, falls
 
-    def best_real(self) -> Trial | None:
-        """The complete real trial with the lowest cost (the first one on ties), or ``None``."""
+    def best_real(self, done: list[Trial] | None = None) -> Trial | None:
+        """The complete real trial with the lowest cost (the first one on ties) among those in which the robot
+        did not fall (:attr:`Trial.fell`), or ``None``. A fall is never the best observed trial, whatever value
+        it was told (J_max in both fall modes: lower than an unclipped cost in ``constraint`` mode, tied with
+        the clipped ones in ``clip`` mode). ``done``: these complete trials instead of all of them."""
         best: Trial | None = None
-        for t in self.complete_trials():
-            if t.source == "real" and (best is None or t.value < best.value):
+        for t in self.complete_trials() if done is None else done:
+            if t.source == "real" and not t.fell and (best is None or t.value < best.value):
                 best = t
         return best
 
@@ -584,7 +587,8 @@ class Study:
         # recommend builds them (one BLAS thread), so the record is the same as from a rebuild
         reuse = prop.models if int(opts.get("blas_threads", 1)) == 1 else None
         rec, rec_err = self._recommendation(X, delta, y, number,
-                                            ModelSpec.from_dict(dict(fitted)) if fitted else None, falls, reuse)
+                                            ModelSpec.from_dict(dict(fitted)) if fitted else None, falls, reuse,
+                                            best=self.best_real(done))
         t_rec = time.perf_counter() - t0
         raw = prop.info.get("dH_selected")
         prev = None
@@ -620,22 +624,26 @@ class Study:
 
     def _recommendation(self, X: np.ndarray, delta: np.ndarray, y: np.ndarray, number: int,
                         gp_spec: ModelSpec | None = None, falls: FallData | None = None,
-                        models: Any = None) -> tuple[dict | None, str | None]:
+                        models: Any = None, best: Trial | None = None) -> tuple[dict | None, str | None]:
         """The recommendation from this history: Random Search's is its best observed real point
         (theta_best of Algorithm 1); the GP methods' is :func:`mfgait.bo.recommend` with the study's model
         (``gp_spec``: a proposal's fitted hyperparameters, used as they are) and, in ``constraint`` mode,
         the fall constraint ``p_fall_recommend``; ``models``: the proposal's fitted models of this history
-        (``Proposal.models``), reused instead of built again."""
-        real = delta == 1
+        (``Proposal.models``), reused instead of built again.
+
+        ``best``: the best observed real trial of this history (:meth:`best_real`), never a fall. It is the
+        record's ``best_observed_x`` / ``best_observed_y`` (``bo.recommend`` sees only costs: in ``clip`` mode
+        a fall is a cost J_max to it) and Random Search's recommendation; a study whose real trials all fell
+        has none."""
+        observed = {"best_observed_x": None if best is None else best.x.tolist(),
+                    "best_observed_y": None if best is None else float(best.value)}
         if self.method == "random":
-            if not np.any(real):
-                return None, "no real observation yet"
-            i = int(np.flatnonzero(real)[np.argmin(y[real])])
-            return {"x": X[i].tolist(), "mean": None, "std": None,
-                    "best_observed_x": X[i].tolist(), "best_observed_y": float(y[i])}, None
+            if best is None:
+                return None, "no real trial without a fall yet"
+            return {"x": best.x.tolist(), "mean": None, "std": None, **observed}, None
         rec = recommend(self.bounds, self.model, X, delta, y, np.random.default_rng([self.seed, number, 1]),
                         falls=falls, options=dict(self.options), gp_spec=gp_spec, models=models)
-        return dict(rec), None
+        return {**dict(rec), **observed}, None
 
     def model_for_fit(self) -> ModelSpec:
         """The study's model, warm-started (``fit_start``) from the newest proposal's fitted hyperparameters
@@ -670,7 +678,7 @@ class Study:
         X, delta, y, falls = self.model_data()
         spec = self.model_for_fit()
         gp_spec = ModelSpec.from_dict(dict(spec.fit_start)) if spec.fit_start else None
-        rec, _ = self._recommendation(X, delta, y, self._next_number(), gp_spec, falls)
+        rec, _ = self._recommendation(X, delta, y, self._next_number(), gp_spec, falls, best=self.best_real())
         return None if rec is None else _jsonable(rec)
 
     # ------------------------------------------------------------------ tell / fail / abandon

@@ -66,6 +66,19 @@ class Trial:
         """1 for the real source, 0 for simulation (the indicator of the kernel (4.20))."""
         return 1 if self.source == "real" else 0
 
+    @property
+    def fell(self) -> bool:
+        """Whether the robot fell in the trial: ``user_attrs["fell"]`` (a real trial), or ``falls`` > 0 (some
+        of an averaged trial's runs fell). A fallen trial is never a best observed trial
+        (:meth:`mfgait.study.Study.best_real`), whatever value it was told."""
+        ua = self.user_attrs
+        if ua.get("fell"):
+            return True
+        try:
+            return int(ua.get("falls") or 0) > 0
+        except (TypeError, ValueError):
+            return False
+
     @classmethod
     def from_row(cls, row: Any, study_id: str | None = None) -> Trial:
         """The trial of a ``trials`` row; a damaged row (hand-edited JSON, a wrong type) raises
