@@ -58,7 +58,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
 
     from mfgait.experiment.config import parse_config
-    from mfgait.experiment.learn import learn, make_real_backend
+    from mfgait.experiment.learn import learn
+    from mfgait.experiment.study_setup import make_real_backend
     from mfgait.study import Study
 
     out = Path(args.out)

@@ -11,8 +11,8 @@ import pytest
 from mfgait.cli import main
 from mfgait.experiment.calibrate import estimate, run_calibration, write_calibration
 from mfgait.experiment.config import calibration_path_for, load_config
-from mfgait.experiment.learn import make_real_backend, make_sim_batch
 from mfgait.experiment.sim_eval import CALIBRATE_STREAM, trial_seed
+from mfgait.experiment.study_setup import make_real_backend, make_sim_batch
 from mfgait.experiment.toy import toy_runner
 
 CONFIG = """

@@ -14,7 +14,7 @@ import argparse
 from pathlib import Path
 
 from mfgait.bo.fall_calibration import WARN_BELOW, check, upper_tail
-from mfgait.experiment.learn import real_fall_record
+from mfgait.experiment.learner import real_fall_record
 from mfgait.study import Study
 
 

@@ -25,7 +25,7 @@ def run(args: argparse.Namespace) -> int:
     from mfgait.errors import ConfigError
     from mfgait.experiment.calibrate import run_calibration, write_calibration
     from mfgait.experiment.config import load_config
-    from mfgait.experiment.learn import make_real_backend, make_sim_batch
+    from mfgait.experiment.study_setup import make_real_backend, make_sim_batch
 
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers {args.workers}: must be >= 1")

@@ -71,7 +71,7 @@ def _start_dashboard(args: argparse.Namespace, cfg):  # noqa: ANN001 - Experimen
     """uvicorn in a background thread of this process, serving the study that ``learn`` opens or creates."""
     from mfgait.commands.dashboard import require_stack
     from mfgait.dashboard.server import BackgroundServer, check_port, resolve_token
-    from mfgait.experiment.learn import default_study_path
+    from mfgait.experiment.study_setup import default_study_path
 
     require_stack()
     token = resolve_token(args.host, args.token)

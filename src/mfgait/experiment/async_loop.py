@@ -39,7 +39,8 @@ from typing import TextIO
 
 from mfgait import interrupts
 from mfgait.errors import AbortRequested, RepeatedFailures
-from mfgait.experiment.learn import MAX_CONSECUTIVE_FAILURES, Learner, LearnSummary, SimAsReal
+from mfgait.experiment.learner import MAX_CONSECUTIVE_FAILURES, Learner, LearnSummary
+from mfgait.experiment.study_setup import SimAsReal
 from mfgait.robot.base import RealBackend, RealRequest, RealResult
 from mfgait.study import Trial
 
