@@ -6,9 +6,9 @@ and whether the robot fell. A *runner factory* builds a trial function once per 
 worker builds its MuJoCo model once); it is named ``"module:attr"`` and called as
 ``factory(world=..., overrides=..., protocol=..., plane=...)``.
 
-The default factory, :func:`mujoco_runner`, runs :mod:`mfgait.sim` and costs the log with
-:mod:`mfgait.cost`. Other factories (a custom simulator, a fast analytic stand-in for tests) can be
-named in a config's ``[sim] runner`` key.
+The default factory (:data:`DEFAULT_RUNNER`), :func:`mfgait.robot.mujoco_glue.make_trial_function`, runs
+:mod:`mfgait.sim` and costs the log with :mod:`mfgait.cost`. Other factories (a custom simulator, a fast
+analytic stand-in for tests) can be named in a config's ``[sim] runner`` key.
 """
 
 from __future__ import annotations
@@ -22,7 +22,10 @@ from typing import Any
 
 from mfgait.errors import ConfigError
 
-DEFAULT_RUNNER = "mfgait.robot.outcome:mujoco_runner"
+#: the MuJoCo trial function (mfgait.robot.mujoco_glue), named like any factory: this module does not import
+#: the simulator, the glue imports this module
+DEFAULT_RUNNER = "mfgait.robot.mujoco_glue:make_trial_function"
+_FORMER_NAMES = {"mfgait.robot.outcome:mujoco_runner": DEFAULT_RUNNER}  # the name studies may have stored
 
 
 @dataclass
@@ -55,7 +58,7 @@ TrialFunction = Callable[[dict[str, float], int], TrialOutcome]
 
 def load_factory(spec: str | None) -> Callable[..., TrialFunction]:
     """Import a runner factory from ``"module:attr"`` (``None``: the MuJoCo runner)."""
-    spec = spec or DEFAULT_RUNNER
+    spec = _FORMER_NAMES.get(spec, spec) if spec else DEFAULT_RUNNER
     modname, _, attr = spec.partition(":")
     try:
         mod = importlib.import_module(modname)
@@ -89,10 +92,3 @@ def build_trial_function(
     if not callable(fn):
         raise ConfigError(f"[sim] runner = {spec!r}: the factory returned a {type(fn).__name__}, not a trial function")
     return fn
-
-
-def mujoco_runner(world: str, overrides: dict[str, Any], protocol: dict[str, float], plane: str) -> TrialFunction:
-    """The MuJoCo trial function: :func:`mfgait.sim.run_trial` costed by :mod:`mfgait.cost`."""
-    from mfgait.robot import mujoco_glue
-
-    return mujoco_glue.make_trial_function(world, overrides, protocol, plane)
