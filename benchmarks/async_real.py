@@ -1,4 +1,4 @@
-"""Sequential against asynchronous learning (issue 11 item 2) when a real trial takes minutes.
+"""Sequential against asynchronous learning when a real trial takes minutes.
 
 foot2d (examples/foot2d.toml, MuJoCo simulation and reality proxy) with a benchmark-only real backend that
 sleeps ``--real-seconds`` (default 60, a supervised trial's set-up and reset) before the proxy trial, so

@@ -1,4 +1,4 @@
-"""The attitude estimator against the true trunk orientation in default walking (issue 12 item 3).
+"""The attitude estimator against the true trunk orientation in default walking.
 
     python benchmarks/imu_estimator.py [--seeds 10] [--out benchmarks/out/imu_estimator.json]
     python benchmarks/imu_estimator.py --kp-sweep [--seeds 4]

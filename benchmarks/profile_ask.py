@@ -1,4 +1,4 @@
-"""Where the time of one ``Study.ask()`` goes (issue 9 item 4): the study of ``mfgait bench --speed``'s
+"""Where the time of one ``Study.ask()`` goes: the study of ``mfgait bench --speed``'s
 "fitted + falls" row (4-D, method mfes, ``falls = "constraint"``, log-cost GP, ``n_representers`` 50), then
 ``--repeats`` asks (each told), with the parts the proposal and the study record: the whole ask, the proposal
 (``seconds_propose``), the stored recommendation (``seconds_recommend``) and the proposal's own timing

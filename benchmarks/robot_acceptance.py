@@ -1,4 +1,4 @@
-"""Acceptance numbers of every shipped robot (issue 12): the walking checks and the trunk roll.
+"""Acceptance numbers of every shipped robot: the walking checks and the trunk roll.
 
 Per robot (``--robot``, default all shipped) and world (sim, proxy):
 

@@ -1,4 +1,4 @@
-"""Measure the acceptance numbers of the simulated robot (issue 3).
+"""Measure the acceptance numbers of the simulated robot.
 
 Parts (``--part``, default all):
 

@@ -1,4 +1,4 @@
-"""``ask()`` speed of two source trees side by side (issue 9 item 4): the rows of ``mfgait bench --speed``,
+"""``ask()`` speed of two source trees side by side: the rows of ``mfgait bench --speed``,
 alternating between the trees in one session, so both see the same machine load.
 
     git -C /work/main worktree add /tmp/speed-old d2857ac

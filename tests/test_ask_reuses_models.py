@@ -1,5 +1,5 @@
 """ask() builds its models once: the stored recommendation reuses the proposal's cost GP and fall classifier
-(issue 9, item 4's speed budget) and is the same as a recommendation built from scratch; the shared-work
+(the speed budget of ask) and is the same as a recommendation built from scratch; the shared-work
 shortcuts inside the kernels give the values of the plain formulas."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""MF-ES's source choice (issue 9, item 6): the MF-GP-UCB fidelity threshold of Kandasamy et al. (NeurIPS
+"""MF-ES's source choice: the MF-GP-UCB fidelity threshold of Kandasamy et al. (NeurIPS
 2016) on top of (4.21). A sim that is cheap but says nothing about the sim-real error must not hold the
 real robot back forever; a sim that is informative and cheap is still preferred; the fall gate always wins."""
 

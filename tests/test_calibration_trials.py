@@ -1,4 +1,4 @@
-"""Issue 10 item 15: the real experiments of `mfgait calibrate` become told real trials of the study `learn` starts."""
+"""The real experiments of `mfgait calibrate` become told real trials of the study `learn` starts."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Issue 10 item 14: `mfgait evaluate STUDY` on the real robot (operator backend): answers piped in, the same
+"""`mfgait evaluate STUDY` on the real robot (operator backend): answers piped in, the same
 protocol and figures, every trial committed to OUT/evaluation.db; SIGKILLed and rerun, it resumes."""
 
 from __future__ import annotations

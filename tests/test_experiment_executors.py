@@ -75,7 +75,7 @@ def _alive(pid: int) -> bool:
 
 
 def test_ctrl_c_during_a_batch_stops_the_workers_without_waiting_for_their_trials():
-    """Issue 10 item 8: the old pool waited for (and could deadlock on) the running trials at shutdown."""
+    """The old pool waited for (and could deadlock on) the running trials at shutdown."""
     sim = SimBatch(TOY, "sim", {"delay": 20.0}, {}, "sagittal", workers=2)
     sim.start()
     pool = sim._ex

@@ -90,7 +90,7 @@ NON_UTF8_ROBOT = textwrap.dedent(r'''
 
 
 def test_command_printing_non_utf8_bytes_gives_a_failed_trial_not_a_pending_one(tmp_path):
-    """The reproduction of issue 10 item 1: a Latin-1 degree sign on the robot script's output."""
+    """The reproduction of a reported failure: a Latin-1 degree sign on the robot script's output."""
     script = tmp_path / "robot.py"
     script.write_text(NON_UTF8_ROBOT)
     data = {

@@ -1,4 +1,4 @@
-"""Issue 10 item 6: resuming a study with a changed seed, world, runner or source cost is refused, naming the key."""
+"""Resuming a study with a changed seed, world, runner or source cost is refused, naming the key."""
 
 from __future__ import annotations
 

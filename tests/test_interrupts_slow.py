@@ -1,5 +1,5 @@
 """Ctrl-C during a simulation batch: any number of interrupts ends `mfgait learn` within 5 s, and the study
-holds exactly what was told (issue 10 item 8: a second Ctrl-C used to deadlock the worker pool's shutdown).
+holds exactly what was told (a second Ctrl-C used to deadlock the worker pool's shutdown).
 
 Each repetition runs the CLI in its own process group with two simulation worker processes, waits until
 the learning loop has started, and sends SIGINT to the whole group twice (as a terminal's Ctrl-C does, so

@@ -1,4 +1,4 @@
-"""Issue 10 item 16: Python 3.11 to 3.13, MuJoCo 4.x, a [peers] extra with ranges and a constraints file with
+"""Python 3.11 to 3.13, MuJoCo 4.x, a [peers] extra with ranges and a constraints file with
 the exact versions of the recorded comparison."""
 
 from __future__ import annotations

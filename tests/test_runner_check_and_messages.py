@@ -1,5 +1,5 @@
 """A runner that cannot be a trial-function factory is refused before anything is created; small
-messages (issue 10 items 12 and 13)."""
+messages."""
 
 from __future__ import annotations
 

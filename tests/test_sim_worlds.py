@@ -1,4 +1,4 @@
-"""Issue 12 item 5: world files with per-world expected angles and latency ranges, the shipped reality proxies,
+"""World files with per-world expected angles and latency ranges, the shipped reality proxies,
 the expected-angle refit (mfgait sim fit-expected) and the errors of bad world input."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Issue 10 items 3, 4, 5, 9, 10, 11: a study refuses foreign trials, claims enqueued trials atomically, keeps
+"""A study refuses foreign trials, claims enqueued trials atomically, keeps
 every commit in the .db file itself, opens archived (read-only) studies for reading, validates its model at
 creation and names the trial of a damaged row."""
 

@@ -1,4 +1,4 @@
-"""Issue 10 item 2: `mfgait trials STUDY` lists trials; --abandon / --exclude change one with its reason kept."""
+"""`mfgait trials STUDY` lists trials; --abandon / --exclude change one with its reason kept."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Side-by-side benchmarks of mfgait's MF-ES against emukit and BoTorch (issue 5).
+"""Side-by-side benchmarks of mfgait's MF-ES against emukit and BoTorch.
 
 Nothing in ``src/mfgait`` imports this package. The peer libraries come from the optional extra
 ``pip install -e '.[peers]'``; each adapter imports its library lazily, so ``benchmarks.peers.common``

@@ -417,7 +417,7 @@ class MultiFidelityES(EntropySearchReal):
       ``info["source_rule"]`` records sigma_sim(x_t), gamma and why the source was chosen.
 
     Why "threshold" is the default (measured after the rule was written; gait4d at u_real / u_sim = 3,
-    max_iter 150, seeds 0-2, benchmarks/issue9/source_rule.sh): "dh" ran no real experiment in any seed,
+    max_iter 150, seeds 0-2, benchmarks/source_choice/source_rule.sh): "dh" ran no real experiment in any seed,
     and its never-tried recommendation fell in the obstacle trial of `mfgait evaluate` on every seed (the
     default gains: never), although it was 14.1-27.2% better than the default in the 15 standard proxy
     trials; "threshold" ran 13, 14 and 19 real experiments (first at evaluation 79, 87, 118), no real fall,

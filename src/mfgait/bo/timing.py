@@ -1,4 +1,4 @@
-"""Timing of one ``propose`` call (issue 2 speed goal: median <= 1 s at n = 150 in 4D, 50 representers).
+"""Timing of one ``propose`` call (the speed goal: median <= 1 s at n = 150 in 4D, 50 representers).
 
 Run ``python -m mfgait.bo.timing [--n 150] [--d 4] [--repeats 7]``; ``mfgait bench --speed`` is the
 official measurement, this is a quick check of the numerics alone.

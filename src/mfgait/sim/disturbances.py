@@ -1,4 +1,4 @@
-"""Disturbance protocols (issue 12 item 6): random push sequences, slopes, soft ground, named bundles.
+"""Disturbance protocols: random push sequences, slopes, soft ground, named bundles.
 
 World keys (``[sim.world]`` / ``[real.world]`` of a config, a world TOML, ``world_overrides``):
 

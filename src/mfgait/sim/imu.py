@@ -1,4 +1,4 @@
-"""The simulated IMU: what the gait's feedback sees of the trunk orientation (issue 12 item 3).
+"""The simulated IMU: what the gait's feedback sees of the trunk orientation.
 
 Two sensing modes, chosen per world with ``imu`` (``[sim] imu = ...`` / ``[real] imu = ...`` in a config):
 

@@ -1,5 +1,5 @@
 <!--
-  igus Humanoid Open Platform, simplified for mfgait (issue 3).
+  igus Humanoid Open Platform, simplified for mfgait.
   Kinematics and link masses after the igus_op URDF (notes sec. 4): hip width 0.110, thigh and shank
   0.200, sole 0.039 below the ankle axis, foot 0.208 x 0.132. Total mass 6.461 kg. The three hip axes
   intersect. The servos (MX-106 on the legs, MX-64 on arms and head: stiffness, torque limit, damping,

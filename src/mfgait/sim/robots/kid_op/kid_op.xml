@@ -1,5 +1,5 @@
 <!--
-  A kid-size humanoid of the Robotis OP3 class, written for mfgait (issue 12): 0.50 m tall, 3.1 kg, 20 joints.
+  A kid-size humanoid of the Robotis OP3 class, written for mfgait (a second robot, docs/SIM.md): 0.50 m tall, 3.1 kg, 20 joints.
   Not a model of any particular robot: the proportions differ from the igus HOP on purpose. Thigh 0.105 m
   and shank 0.120 m (unequal); the hip yaw axis sits 0.028 m above the hip roll axis and the hip pitch axis
   0.012 m below the roll axis (the hip axes do not intersect); hip width 0.074 m; box soles 0.12 x 0.07 m,

@@ -1,6 +1,7 @@
-"""Collect the issue-4 runs (benchmarks/issue4/run.sh) into runs/issue4/summary.json and print Markdown tables.
+"""Collect the gait-learning runs (benchmarks/gait_learning/run.sh) into runs/gait_learning/summary.json and
+print Markdown tables.
 
-    python benchmarks/issue4/summarize.py [RUNS_DIR]
+    python benchmarks/gait_learning/summarize.py [RUNS_DIR]
 
 Per run (``EXP-METHOD-sSEED``) it reads the report's summary.json (counts, falls, stop, KLD), the evaluation's
 evaluation.json (15 paired trials against the default gains) and the wall times (``.time``, else the learn
@@ -84,7 +85,7 @@ def aggregate(runs: list[dict]) -> dict:
 
 
 def main(argv: list[str]) -> int:
-    root = Path(argv[1] if len(argv) > 1 else "runs/issue4")
+    root = Path(argv[1] if len(argv) > 1 else "runs/gait_learning")
     runs = collect(root)
     summary = {"runs": runs, "aggregate": aggregate(runs)}
     (root / "summary.json").write_text(json.dumps(summary, indent=1))

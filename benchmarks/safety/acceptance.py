@@ -1,6 +1,7 @@
-"""Issue 9's acceptance, checked on the runs of benchmarks/issue9/evidence.sh (one table row per run).
+"""The safety acceptance (learning with falls as a constraint), checked on the runs of
+benchmarks/safety/evidence.sh (one table row per run).
 
-    python benchmarks/issue9/acceptance.py runs/issue9/evidence [--json OUT.json]
+    python benchmarks/safety/acceptance.py runs/safety/evidence [--json OUT.json]
 
 Per run ``EXP-METHOD-sSEED`` it reads the study (every stored recommendation: a negative predicted cost or a
 P(fall) above 0.05 is a defect; the real trials: falls, how many, the first one and the distance from it to

@@ -1,6 +1,6 @@
 """The real falls of finished studies against their fall model's predictions (mfgait.bo.fall_calibration).
 
-    python benchmarks/issue9/fall_check.py STUDY.db [STUDY.db ...]
+    python benchmarks/safety/fall_check.py STUDY.db [STUDY.db ...]
 
 Per study: the real trials proposed under the fall constraint (those with a stored ``p_fall``), the falls
 observed and expected (the sum of the predictions), ``P(>= observed)``, and the smallest such p-value at a

@@ -1,16 +1,16 @@
 #!/usr/bin/env bash
-# One seed of one issue-4 experiment, reproducibly (docs/RESULTS.md quotes the outputs):
-#     benchmarks/issue4/run_cfg.sh CONFIG.toml METHOD SEED [EVAL_WORLD]
-# As run.sh, for any config (e.g. benchmarks/issue4/variants/*.toml); EXP is its stem. METHOD mfes|random|es, SEED an integer.
-# The example is copied to runs/issue4/cfg/EXP-sSEED.toml with [experiment] seed = SEED (nothing else changes),
+# One seed of one gait-learning experiment, reproducibly (docs/RESULTS.md quotes the outputs):
+#     benchmarks/gait_learning/run_cfg.sh CONFIG.toml METHOD SEED [EVAL_WORLD]
+# As run.sh, for any config (e.g. benchmarks/gait_learning/variants/*.toml); EXP is its stem. METHOD mfes|random|es, SEED an integer.
+# The example is copied to runs/gait_learning/cfg/EXP-sSEED.toml with [experiment] seed = SEED (nothing else changes),
 # learned with `mfgait learn` (its config [model]: --no-calibration), reported, and its recommendation
 # evaluated with `mfgait evaluate` (15 trials against the default gains, evaluation seeds 1000.., the same for
-# every method and seed) in EVAL_WORLD (default proxy). Wall times go to runs/issue4/EXP-METHOD-sSEED.time.
+# every method and seed) in EVAL_WORLD (default proxy). Wall times go to runs/gait_learning/EXP-METHOD-sSEED.time.
 # SET="SECTION.KEY=VALUE ..." passes each as `mfgait learn --set` (use another OUT for each variant).
 set -euo pipefail
 src=$1; exp=$(basename "$src" .toml); method=$2; seed=$3; world=${4:-proxy}
 cd "$(dirname "$0")/../.."
-out=${OUT:-runs/issue4}
+out=${OUT:-runs/gait_learning}
 mkdir -p "$out/cfg"
 cfg=$out/cfg/$exp-s$seed.toml
 tmp=$(mktemp "$cfg.XXXX")  # written atomically: two jobs of one seed may start together

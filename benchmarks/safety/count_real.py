@@ -1,6 +1,6 @@
-"""Real experiments of a study and the source rule's reasons (benchmarks/issue9/source_rule.sh).
+"""Real experiments of a study and the source rule's reasons (benchmarks/source_choice/source_rule.sh).
 
-    python benchmarks/issue9/count_real.py STUDY.db ...
+    python benchmarks/safety/count_real.py STUDY.db ...
 """
 
 from __future__ import annotations

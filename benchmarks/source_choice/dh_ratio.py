@@ -1,6 +1,7 @@
 """Why MF-ES chose (or did not choose) real experiments: dH_real / (u_real / u_sim * dH_sim) over iterations.
 
-    python benchmarks/issue4/dh_ratio.py runs/issue4/foot2d-mfes-s0.db runs/issue4/gait4d-mfes-s0.db ...
+    python benchmarks/source_choice/dh_ratio.py runs/gait_learning/foot2d-mfes-s0.db \
+        runs/gait_learning/gait4d-mfes-s0.db ...
 
 MF-ES (4.21) queries the real source when max dH_real / u_real > max dH_sim / u_sim, i.e. when the printed
 ratio exceeds 1. The dH values are the ones each proposal stored (``info["dH"]``, at each source's best point).

@@ -1,7 +1,7 @@
 """Falls of fixed FootAngleY gains on the proxy under the evaluation's obstacle strip and under small pushes
 (docs/RESULTS.md (H)): which flat-ground gains are fragile.
 
-    python benchmarks/issue9/disturbance_scan.py [--trials 10]
+    python benchmarks/robustness/disturbance_scan.py [--trials 10]
 
 Strip: ``mfgait evaluate``'s obstacle field (:data:`mfgait.report.eval_run.OBSTACLES`, 5 mm at 0.45 m), trial
 seeds 20000.. as its obstacle trials. Pushes: two trunk pushes of 4.8-8 N for 0.1-0.2 s from any direction,

@@ -1,6 +1,6 @@
 """The fall classifier's lengthscales in a study, with and without the fit (``[safety] fit_fall_model``).
 
-    python benchmarks/issue9/fallfit_lengthscales.py STUDY.db [--every 50] [--points 4096]
+    python benchmarks/safety/fallfit_lengthscales.py STUDY.db [--every 50] [--points 4096]
 
 At every ``--every``-th proposal, on the fall data that proposal saw: the cost model's lengthscales (GP units:
 the classifier's lengthscales without the fit, and the fit's prior centre), the lengthscales of the fit

@@ -1,4 +1,4 @@
-"""Would a fidelity threshold have sent MF-ES to the real source? (analysis for issue 9, item 6)
+"""Would a fidelity threshold have sent MF-ES to the real source? (an analysis of MF-ES's source rule)
 
 For every MF-ES proposal of a study that chose the simulation, the posterior std of the sim latent at the
 chosen point, sigma_sim(x_t), from the model the proposal used (its stored ``fitted_spec``, else the study's
@@ -8,7 +8,7 @@ posterior std at the chosen point exceeds gamma = sqrt(u_sim / u_real) * xi, xi 
 gap (here the model's s_eps). Prints, per block of iterations, the medians and the share of sim queries below
 the threshold (those the rule would have turned into real experiments).
 
-    python benchmarks/issue4/sim_threshold.py runs/gait4d-u3-fit-s0.db ...
+    python benchmarks/source_choice/sim_threshold.py runs/gait4d-u3-fit-s0.db ...
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 standard trials of ``mfgait evaluate`` (same setup, seeds and cost; with a config's disturbance, e.g. the
 pushed variant, under it) in the proxy world and in the simulation world, and the falls in each.
 
-    python benchmarks/issue9/fall_discrepancy.py --config benchmarks/issue4/variants/foot2d_push.toml \
+    python benchmarks/safety/fall_discrepancy.py --config benchmarks/gait_learning/variants/foot2d_push.toml \
         --point 0.3534 0.6519 --point 0.5 1.0 [--trials 20]
 
 The points are (FootAngleY.P, FootAngleY.D). docs/RESULTS.md (J) runs it at the gains where real trials of
@@ -22,7 +22,7 @@ from obstacle_frontier import evaluate  # noqa: E402  (this folder's scan: one g
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--config", default="benchmarks/issue4/variants/foot2d_push.toml")
+    ap.add_argument("--config", default="benchmarks/gait_learning/variants/foot2d_push.toml")
     ap.add_argument("--point", type=float, nargs=2, action="append", required=True, metavar=("P", "D"))
     ap.add_argument("--trials", type=int, default=20)
     ap.add_argument("--workers", type=int, default=1)

@@ -1,13 +1,13 @@
-"""Is issue 9's obstacle criterion reachable on the proxy? A grid of FootAngleY gains, each evaluated as
+"""Is the safety acceptance's obstacle criterion reachable on the proxy? A grid of FootAngleY gains, each evaluated as
 ``mfgait evaluate`` does (same setup, seeds and cost), but without the long trials: the flat-ground cost of
 ``--trials`` standard trials (with the penalty; with a config's disturbance, e.g. the pushed variant, under
 it) and the falls in them, and the falls in ``--obstacle`` obstacle trials (the 5 mm strip). The table lists,
 per gain set, "better than default" in the standard trials and both fall counts; the last lines give the
 best improvement among the gain sets that fall no more often than the default gains in either test.
 
-    python benchmarks/issue9/obstacle_frontier.py [--config examples/foot2d.toml] [--grid 9] [--trials 15]
+    python benchmarks/robustness/obstacle_frontier.py [--config examples/foot2d.toml] [--grid 9] [--trials 15]
         [--p-range 0 2] [--d-range 0 2] [--json OUT.json]
-    python benchmarks/issue9/obstacle_frontier.py --matrix OUT.json     # the table of docs/RESULTS.md (I)
+    python benchmarks/robustness/obstacle_frontier.py --matrix OUT.json     # the table of docs/RESULTS.md (I)
 """
 
 from __future__ import annotations
