@@ -200,3 +200,24 @@ def test_costs_figure_tells_failed_from_excluded(tmp_path, capsys):
     assert not [ln for ln in ax.lines if list(ln.get_xdata()) == [2, 2]]  # excluded: not a "no cost" line
     assert len(at_2) == 1 and at_2[0].get_offsets()[0, 1] == pytest.approx(excluded_cost)
     assert "excluded (cost kept, not in the model)" in labels
+
+
+def test_a_short_mfes_study_says_why_it_has_no_real_trial_and_no_recommendation(tmp_path, capsys):
+    # without real data the fall model's prior puts P_real(fall) above p_fall_real = 0.05 everywhere: the toy
+    # needs about 12 simulations before one point is allowed (measured), so 8 never reach the robot
+    cfg = write_config(tmp_path / "toy.toml", stop={"max_iter": 8, "max_real": 3})
+    db = tmp_path / "s.db"
+    code, out, _ = run_cli(["learn", cfg, "--study", db], "", capsys)
+    assert code == 0, out
+    with Study.load(db) as s:
+        assert [t.source for t in s.trials] == ["sim"] * 8 and all(t.state == "complete" for t in s.trials)
+    start = out.split("\n  0  sim")[0]
+    assert "warning: no real trial is allowed yet (no candidate with P_real(fall) <= 0.05" in start
+    assert "at most 8 simulations" in start and "a larger budget" in start and "p_fall_real" in start
+    tail = out.split("stopped:")[1]
+    assert "no real trial: the fall constraint allowed none up to the last proposal (#7" in tail
+    assert "no recommendation: no point with P_real(fall) <= 0.05 yet" in tail
+    code, _, err = run_cli(["evaluate", db, "--out", tmp_path / "ev"], "", capsys)
+    assert code == 2
+    assert "no complete trials?" not in err
+    assert "no recommendation: no point with P_real(fall) <= 0.05 yet" in err and "least risky point" in err

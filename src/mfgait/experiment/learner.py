@@ -63,6 +63,8 @@ class LearnSummary:
     seconds: float = 0.0
     evaluated_now: int = 0
     study_path: Path | None = None
+    no_real_reason: str | None = None  # why the study has no real trial (None: it has one, or no reason known)
+    no_recommendation_reason: str | None = None  # why there is no recommendation (None: there is one)
     extra: dict = field(default_factory=dict)
 
 
@@ -304,9 +306,26 @@ class Learner:
             return
         self._warned = True
         r = source_ratio(t.info)
-        if r is None or r >= 1.0 or self.n_real() > 0:
+        if self.n_real() > 0:
             return
         budget = sim_budget(self.study)
+        if t.info.get("real_allowed") is False:  # the fall constraint allows no real trial anywhere yet
+            p_max = self.study.options.get("p_fall_real", 0.05)
+            why = str(t.info.get("real_reason") or "no point is safe enough for the robot yet")
+            if budget is not None and budget < WARN_MIN_SIMS:
+                self.say(f"warning: no real trial is allowed yet ({why}): without real data the fall model puts "
+                         f"P_real(fall) above [safety] p_fall_real = {p_max:g} everywhere until simulations show where "
+                         f"the robot walks, and this study's budget leaves at most {budget} simulations, fewer than "
+                         f"the {WARN_MIN_SIMS} the recorded runs needed before their first real experiment (a rule of "
+                         "thumb, docs/config.md [sources]), so it will likely end without a real trial and without a "
+                         "recommendation. What would reach one: a larger budget ([stop] max_iter / max_cost), real "
+                         "data at the default gains (`mfgait calibrate`), or a looser [safety] p_fall_real (a higher "
+                         "risk per real trial).")
+            else:
+                self.say(f"note: no real trial is allowed yet ({why}); MF-ES simulates until the fall model allows one")
+            return
+        if r is None or r >= 1.0:
+            return
         if budget is not None and budget < WARN_MIN_SIMS:
             self.say(f"warning: a real experiment is worth {r:.2f} of its cost in simulations now (MF-ES (4.21) "
                      f"runs one at >= 1) and this study has no real data; its budget leaves at most {budget} "
@@ -368,6 +387,8 @@ class Learner:
             fall_calibration=real_fall_calibration(s),
             total_cost=s.total_cost(),
             recommendation=rec,
+            no_real_reason=None if real else no_real_reason(s),
+            no_recommendation_reason=no_recommendation_reason(rec, len(done), s.method),
             best_real=None if best is None else {"number": best.number, "params": best.params, "cost": best.value},
             seconds=seconds,
             evaluated_now=evaluated,
@@ -395,6 +416,10 @@ class Learner:
             pred = f" (predicted real cost {rec['mean']:.3f} +- {rec.get('std') or 0.0:.2f})" if rec.get(
                 "mean") is not None else ""
             self.say(f"  recommendation: {xs}{pred}")
+        if sm.no_real_reason:
+            self.say(f"  no real trial: {sm.no_real_reason}")
+        if sm.no_recommendation_reason:
+            self.say(f"  no recommendation: {sm.no_recommendation_reason}")
         if sm.best_real:
             xs = ", ".join(f"{n}={v:.4f}" for n, v in sm.best_real["params"].items())
             self.say(f"  best observed real: #{sm.best_real['number']} {xs} cost {sm.best_real['cost']:.3f}")
@@ -452,6 +477,43 @@ def sim_budget(study: Study) -> int | None:
     if not caps:
         return None
     return max(0, min(caps) - len(study.complete_trials()))
+
+
+def no_real_reason(study: Study) -> str | None:
+    """Why an MF-ES study has no real trial, from its newest proposal: the fall constraint allowed none there,
+    or MF-ES (4.21) preferred a simulation (its r:s below 1); None for a study without a simulation source."""
+    if "sim" not in study.sources or study.method != "mfes":
+        return None
+    last = next((t for t in reversed(study.trials) if "real_allowed" in t.info), None)
+    if last is None:
+        return "no proposal yet"
+    stop = f"; the study stopped first ({study.stop_reason})" if study.stop_reason else ""
+    if last.info.get("real_allowed") is False:
+        return (f"the fall constraint allowed none up to the last proposal (#{last.number}: "
+                f"{last.info.get('real_reason') or 'no point safe enough'}){stop}")
+    r = source_ratio(last.info)
+    if r is not None and r < 1.0:
+        return (f"MF-ES preferred simulations: at the last proposal (#{last.number}) a real experiment was worth "
+                f"{r:.2f} of its cost in simulations (MF-ES (4.21) runs one at >= 1){stop}")
+    return f"none was proposed{stop}"
+
+
+def no_recommendation_reason(rec: dict | None, n_complete: int, method: str) -> str | None:
+    """Why ``rec`` (:meth:`mfgait.study.Study.recommend`) holds no point, in words; None when it holds one."""
+    if rec is not None and rec.get("x") is not None:
+        return None
+    if n_complete == 0:
+        return "no complete trial yet"
+    if method == "random":
+        return "Random Search recommends its best observed real trial, and there is no complete real trial"
+    if rec is None:
+        return "the model could not be fitted to the complete trials"
+    why = str(rec.get("note") or "no point is safe enough").removesuffix(": no recommendation")
+    risky = rec.get("least_risky") or {}
+    if risky.get("p_fall") is not None:
+        why += (f" (the least risky point, [{', '.join(f'{v:.4g}' for v in risky.get('x') or [])}], has "
+                f"P_real(fall) = {float(risky['p_fall']):.3f})")
+    return why
 
 
 def source_ratio(info: dict) -> float | None:
