@@ -179,6 +179,7 @@ def build_setup(args: argparse.Namespace):
         source=source,
         suite=_suite_classes(args.suite),
         suite_trials=args.suite_trials,
+        trial_protocol=facts.get("trial_protocol"),
     )
 
 

@@ -186,12 +186,14 @@ class Learner:
 
     def real_request(self, trial: Trial) -> RealRequest:
         """What the real backend is given for ``trial``: its gains and protocol, the GP's predictions."""
+        seed = trial_seed(self.cfg.seed, REAL_STREAM, trial.number)
         return RealRequest(
             number=trial.number,
             params=dict(trial.params),
             gains=self.cfg.gains(trial.params),
             plane=self.cfg.plane,
-            seed=trial_seed(self.cfg.seed, REAL_STREAM, trial.number),
+            seed=seed,
+            disturbance=self.cfg.protocol.draw(seed),
             protocol=protocol(self.cfg),
             predicted_real=_stored_prediction(trial, "real") or self.predict(trial.params, 1),
             predicted_sim=(_stored_prediction(trial, "sim") or self.predict(trial.params, 0))
@@ -212,6 +214,9 @@ class Learner:
 
     def _tell_real(self, trial: Trial, result: RealResult, rerun: bool, t0: float) -> bool:
         """Tell (or fail) a real trial from its backend's result (the sequential and the asynchronous loop)."""
+        disturbance = self.cfg.protocol.draw(trial_seed(self.cfg.seed, REAL_STREAM, trial.number))
+        if disturbance is not None:  # the one the request asked for (an edited trial keeps its original's)
+            result.detail.setdefault("disturbance", disturbance)
         if result.params is not None and result.params != trial.params:  # the operator edited the gains
             params = self.study.validate_params(result.params)  # within the bounds, before anything changes
             self.study.abandon(trial, "edited by the operator: the gains run are the next trial's")

@@ -17,7 +17,7 @@ import numpy as np
 
 from mfgait.errors import BackendError
 from mfgait.experiment.executors import InlineExecutor, make_executor
-from mfgait.robot.outcome import TrialFunction, TrialOutcome, build_trial_function
+from mfgait.robot.outcome import TrialFunction, TrialOutcome, build_trial_function, call_trial
 
 _LOCAL = threading.local()  # per process and thread: the trial functions built there
 
@@ -37,7 +37,7 @@ def _setup_key(setup: tuple) -> str:
     return json.dumps(list(setup), sort_keys=True, default=repr)
 
 
-def run_trial(setup: tuple, gains: dict[str, float], seed: int) -> TrialOutcome:
+def run_trial(setup: tuple, gains: dict[str, float], seed: int, disturbance: dict | None = None) -> TrialOutcome:
     """One trial in whatever process runs it: the trial function of ``setup`` = (runner, world, overrides,
     protocol, plane) is built once per process and thread (a MuJoCo model is not shared between threads)."""
     cache = getattr(_LOCAL, "fns", None)
@@ -47,7 +47,7 @@ def run_trial(setup: tuple, gains: dict[str, float], seed: int) -> TrialOutcome:
     fn = cache.get(key)
     if fn is None:
         fn = cache[key] = build_trial_function(*setup)
-    out = fn(gains, seed)
+    out = call_trial(fn, gains, seed, disturbance)
     out.seed = seed
     return out
 
@@ -72,8 +72,12 @@ class SimBatch:
         executor: str = "process",
         scheduler: str | None = None,
         probe: dict[str, Any] | None = None,
+        trial_protocol: Any = None,
     ) -> None:
         self.workers = max(1, int(workers))
+        # [protocol] (mfgait.experiment.protocol_section.ProtocolConfig): every trial (not a probe) draws its
+        # disturbance from its seed; None or inactive: the flat protocol
+        self.trial_protocol = trial_protocol
         self.executor = executor
         self.scheduler = scheduler
         self._args = (runner, world, dict(overrides), dict(protocol), plane)
@@ -97,13 +101,19 @@ class SimBatch:
         if self._ex is None:
             self._ex = make_executor(self.executor, self.workers, self.scheduler)
 
-    def _run_local(self, gains: dict[str, float], seed: int, probe: bool = False) -> TrialOutcome:
+    def _run_local(self, gains: dict[str, float], seed: int, probe: bool = False,
+                   disturbance: dict | None = None) -> TrialOutcome:
         fn = self._local.get(probe)
         if fn is None:
             fn = self._local[probe] = build_trial_function(*(self._probe_args if probe else self._args))
-        out = fn(gains, seed)
+        out = call_trial(fn, gains, seed, disturbance)
         out.seed = seed
         return out
+
+    def disturbance(self, seed: int) -> dict | None:
+        """The ``[protocol]`` disturbance of the trial with this seed (None: flat)."""
+        p = self.trial_protocol
+        return None if p is None or not p.active else p.draw(seed)
 
     def run(self, gains: dict[str, float], seeds: list[int], probe_seeds: list[int] = ()) -> list[TrialOutcome]:
         """Run one trial per seed with ``gains``, then one robustness probe per ``probe_seeds`` (all at once,
@@ -112,13 +122,14 @@ class SimBatch:
             raise ValueError("probe trials asked of a SimBatch without a probe world")
         self.start()
         ex = self._ex
-        jobs = [(s, False) for s in seeds] + [(s, True) for s in probe_seeds]
+        jobs = [(s, False, self.disturbance(s)) for s in seeds] + [(s, True, None) for s in probe_seeds]
         futures: list[cf.Future] = []
         try:
             if isinstance(ex, InlineExecutor):
-                futures = [ex.submit(self._run_local, gains, s, p) for s, p in jobs]
+                futures = [ex.submit(self._run_local, gains, s, p, d) for s, p, d in jobs]
             else:
-                futures = [ex.submit(run_trial, self._probe_args if p else self._args, gains, s) for s, p in jobs]
+                futures = [ex.submit(run_trial, self._probe_args if p else self._args, gains, s, d)
+                           for s, p, d in jobs]
             return [f.result() for f in futures]
         except BaseException as exc:
             for f in futures:

@@ -34,7 +34,7 @@ def make_sim_batch(cfg: ExperimentConfig, workers: int | None = None) -> SimBatc
     return SimBatch(cfg.sim.runner, "sim", cfg.sim.world, protocol(cfg), cfg.plane,
                     workers=max(1, min(n, cfg.sim.trials + cfg.sim.probes)),  # more workers than trials would idle
                     executor=cfg.sim.executor, scheduler=cfg.sim.scheduler,
-                    probe=cfg.sim.probe if cfg.sim.probes else None)
+                    probe=cfg.sim.probe if cfg.sim.probes else None, trial_protocol=cfg.protocol)
 
 
 def check_setup(cfg: ExperimentConfig) -> None:
@@ -158,7 +158,7 @@ def _study_sources(cfg: ExperimentConfig, method: str) -> dict[str, float]:
 _COST_SETUP = (("plane",), ("seed",), ("fixed_gains",), ("sim", "trials"), ("sim", "average"), ("sim", "runner"),
                ("sim", "world"), ("real", "world"), ("cost", "s"), ("cost", "gamma"), ("cost", "lam"),
                ("cost", "theta_max"), ("cost", "psi_j"), ("cost", "walk_in_place"), ("cost", "walk_forward"),
-               ("cost", "falls"), ("sim", "probes"), ("sim", "probe"))
+               ("cost", "falls"), ("sim", "probes"), ("sim", "probe"), ("protocol",))
 
 
 def _cost_setup_difference(cfg: ExperimentConfig, stored: dict) -> tuple[str, Any, Any] | None:

@@ -6,6 +6,9 @@ world), trial-to-trial noise from the seed, and a fall when the gains' norm exce
 World overrides (``[sim] world`` / ``[real] world``) may set ``optimum`` (list), ``scale``,
 ``offset``, ``noise``, ``fall_norm`` and ``delay`` (seconds of sleep per trial, to make a trial slow
 enough to interrupt in a test). It returns the same :class:`TrialOutcome` as the MuJoCo runner.
+
+A ``[protocol]`` disturbance (:mod:`mfgait.sim.disturbance_classes`) raises the cost (a strip by 2 per mm,
+a push by 0.5 per N) and lowers the fall norm by 20%; it is returned in ``extra["disturbance"]``.
 """
 
 from __future__ import annotations
@@ -28,9 +31,15 @@ def toy_runner(world: str, overrides: dict[str, Any], protocol: dict[str, float]
     p.update(overrides)
     opt = np.asarray(p["optimum"], dtype=float)
 
-    def trial(gains: dict[str, float], seed: int) -> TrialOutcome:
+    def trial(gains: dict[str, float], seed: int, disturbance: dict[str, Any] | None = None) -> TrialOutcome:
         if p["delay"]:
             time.sleep(float(p["delay"]))
+        extra_cost, fall_norm = 0.0, float(p["fall_norm"])
+        if disturbance is not None:
+            w = disturbance.get("world") or {}
+            extra_cost = sum(2000.0 * o["height"] for o in w.get("obstacles", [])) + 0.5 * float(
+                (w.get("push") or {}).get("force", 0.0))
+            fall_norm *= 0.8
         learned = [v for k, v in sorted(gains.items()) if k.endswith((".P", ".D"))]
         x = np.zeros(max(len(learned), opt.size))
         x[: len(learned)] = learned
@@ -38,11 +47,12 @@ def toy_runner(world: str, overrides: dict[str, Any], protocol: dict[str, float]
         o[: opt.size] = opt
         rng = np.random.default_rng(seed)
         norm = float(np.linalg.norm(x))
-        fell = norm > float(p["fall_norm"])
+        fell = norm > fall_norm
         cost = float(p["offset"] + p["scale"] * np.sum((x - o) ** 2) + p["noise"] * rng.standard_normal())
-        cost = max(cost, 0.0)
+        cost = max(cost, 0.0) + extra_cost
         return TrialOutcome(cost=cost * (0.5 if fell else 1.0), fell=fell, fall_time=5.0 if fell else None,
-                            distance=1.0, seed=seed)
+                            distance=1.0, seed=seed,
+                            extra={} if disturbance is None else {"disturbance": dict(disturbance)})
 
     return trial
 

@@ -27,7 +27,15 @@ import numpy as np
 
 from mfgait.errors import ConfigError
 from mfgait.jsonsafe import to_jsonable
-from mfgait.report.eval_run import EvalSetup, Job, add_suite_metrics, plan_jobs, suite_class, suite_disturbance
+from mfgait.report.eval_run import (
+    EvalSetup,
+    Job,
+    add_suite_metrics,
+    plan_jobs,
+    protocol_disturbance,
+    suite_class,
+    suite_disturbance,
+)
 from mfgait.report.evaluation import EvalTrace, trace_from_log
 from mfgait.robot.base import RealBackend, RealRequest, TrialFailed
 from mfgait.study import Study, TrialState
@@ -81,6 +89,8 @@ def _setup_dict(setup: EvalSetup) -> dict[str, Any]:
     if not setup.suite:  # an evaluation without the suite stores what it stored before the suite existed
         d.pop("suite", None)
         d.pop("suite_trials", None)
+    if not setup.trial_protocol:
+        d.pop("trial_protocol", None)
     return d
 
 
@@ -163,7 +173,8 @@ def run_real_jobs(setup: EvalSetup, store: Study, jobs: list[Job], backend: Real
                               penalty=setup.penalty_value(job.group),
                               n_real_done=sum(1 for x in store.trials if x.state not in TrialState.OPEN),
                               max_real=n, title=_title(job, k, n, setup),
-                              disturbance=(suite_disturbance(job) or {}).get("draw"))
+                              disturbance=(suite_disturbance(job) or protocol_disturbance(setup, job) or {}
+                                           ).get("draw"))
         try:
             result = backend.run(request)
         except TrialFailed as exc:

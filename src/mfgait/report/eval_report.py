@@ -43,6 +43,7 @@ def gait_default_gains() -> dict[str, float]:
 def config_facts(cfg: dict[str, Any] | None, world: str) -> dict[str, Any]:
     """Plane, fixed gains, penalty, protocol, world overrides and parameter defaults of a config dict."""
     facts: dict[str, Any] = {"plane": "sagittal", "fixed_gains": {}, "penalty": None, "defaults": {},
+                             "trial_protocol": None,
                              "walk_in_place": TrialConfig.walk_in_place, "walk_forward": TrialConfig.walk_forward,
                              "overrides": {}}
     if not cfg:
@@ -60,6 +61,8 @@ def config_facts(cfg: dict[str, Any] | None, world: str) -> dict[str, Any]:
         facts["walk_in_place"] = float(cost.get("walk_in_place", TrialConfig.walk_in_place))
         facts["walk_forward"] = float(cost.get("walk_forward", TrialConfig.walk_forward))
     facts["defaults"] = {p["name"]: float(p["default"]) for p in params if p.get("default") is not None}
+    prot = cfg.get("protocol") or {}
+    facts["trial_protocol"] = dict(prot) if prot.get("disturbances") else None
     section = "real" if world == "proxy" else "sim"
     facts["overrides"] = dict((cfg.get(section) or {}).get("world") or {})
     return facts

@@ -160,6 +160,9 @@ class EvalSetup:
     source: str = ""
     suite: list[str] = field(default_factory=list)  # robustness suite classes (mfgait.sim.disturbance_classes)
     suite_trials: int = 25  # trials per suite class and gain set
+    # the study's [protocol] ({"disturbances": [...], "weights": ...}): the standard trials draw their disturbance
+    # from their seed (the same for both gain sets), so the costs are the protocol's; None: the flat protocol
+    trial_protocol: dict[str, Any] | None = None
 
     def gains(self, group: str) -> dict[str, float]:
         out = dict(self.fixed_gains)
@@ -225,6 +228,17 @@ def suite_disturbance(job: Job) -> dict[str, Any] | None:
     return {"world": draw.world, "draw": draw.to_dict()}
 
 
+def protocol_disturbance(setup: EvalSetup, job: Job) -> dict[str, Any] | None:
+    """The runner's ``disturbance`` argument of a standard trial under the study's ``[protocol]`` (None: flat)."""
+    p = setup.trial_protocol
+    if job.test != "standard" or not p or not p.get("disturbances"):
+        return None
+    from mfgait.sim.disturbance_classes import draw_protocol
+
+    draw = draw_protocol(list(p["disturbances"]), p.get("weights"), job.seed)
+    return {"world": draw.world, "draw": draw.to_dict()}
+
+
 def add_suite_metrics(trace: EvalTrace, draw: dict[str, Any]) -> EvalTrace:
     """Onset, band, time to recover and deviation integral of a suite trial into ``trace.extra``."""
     from mfgait.report.robustness import WINDOW, trial_metrics
@@ -256,12 +270,16 @@ def _init(setup: EvalSetup) -> None:
 def _run(job: Job) -> EvalTrace:
     assert _FN is not None and _SETUP is not None
     s = _SETUP
-    dist = dict(OBSTACLE_DISTURBANCE) if job.test == "obstacle" else suite_disturbance(job)
+    dist = dict(OBSTACLE_DISTURBANCE) if job.test == "obstacle" else (
+        suite_disturbance(job) or protocol_disturbance(s, job))
     log = _FN(s.gains(job.group), job.seed, s.protocol(job.test), dist)
     tr = trace_from_log(log, group=job.group, test=job.test, seed=job.seed, plane=s.plane,
                         penalty=s.penalty_value(job.group))
     if dist is not None and "draw" in dist:
-        add_suite_metrics(tr, dist["draw"])
+        if job.test.startswith(SUITE_PREFIX):
+            add_suite_metrics(tr, dist["draw"])
+        else:
+            tr.extra = {**tr.extra, "disturbance": dist["draw"]}
     return tr
 
 

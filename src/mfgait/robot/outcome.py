@@ -92,3 +92,19 @@ def build_trial_function(
     if not callable(fn):
         raise ConfigError(f"[sim] runner = {spec!r}: the factory returned a {type(fn).__name__}, not a trial function")
     return fn
+
+
+def call_trial(fn: TrialFunction, gains: dict[str, float], seed: int, disturbance: dict | None) -> TrialOutcome:
+    """``fn(gains, seed)``, or ``fn(gains, seed, disturbance=...)`` for a trial of a ``[protocol]`` (a runner
+    factory's trial function that takes no disturbance is a configuration error)."""
+    if disturbance is None:
+        return fn(gains, seed)
+    try:
+        inspect.signature(fn).bind(gains, seed, disturbance=disturbance)
+    except TypeError:
+        raise ConfigError("[protocol] draws a disturbance per trial, but the [sim] runner's trial function takes "
+                          "no disturbance argument (fn(gains, seed, disturbance=None), mfgait.robot.mujoco_glue)"
+                          ) from None
+    except ValueError:  # no signature to check
+        pass
+    return fn(gains, seed, disturbance=disturbance)

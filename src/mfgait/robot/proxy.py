@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from mfgait.robot.base import RealRequest, RealResult
-from mfgait.robot.outcome import TrialFunction, build_trial_function
+from mfgait.robot.outcome import TrialFunction, build_trial_function, call_trial
 
 
 class ProxyBackend:
@@ -20,7 +20,11 @@ class ProxyBackend:
     def run(self, request: RealRequest) -> RealResult:
         if self._fn is None:
             self._fn = build_trial_function(*self._args)
-        out = self._fn(request.gains, request.seed)
+        dist = getattr(request, "disturbance", None)
+        if dist is None:
+            out = self._fn(request.gains, request.seed)
+        else:  # a [protocol] draw: the trial function takes it (mfgait.robot.mujoco_glue)
+            out = call_trial(self._fn, request.gains, request.seed, dist)
         out.seed = request.seed
         return RealResult(kind="fall" if out.fell else "cost", cost=out.cost, detail={"trial": out.to_dict()})
 

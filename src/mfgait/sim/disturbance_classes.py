@@ -39,7 +39,8 @@ import numpy as np
 
 from mfgait.errors import ConfigError
 
-__all__ = ["DisturbanceClass", "Disturbance", "SUITE_CLASSES", "draw_disturbance", "check_class",
+__all__ = ["DisturbanceClass", "Disturbance", "SUITE_CLASSES", "PROTOCOL_CLASSES", "draw_disturbance",
+           "draw_protocol", "check_class",
            "PUSH_DIRECTIONS", "DISTURBED_WALK_FORWARD"]
 
 #: Push directions of the suite (deg; 0 = +x, from behind; 90 = +y, from the robot's right side pushing left).
@@ -141,3 +142,13 @@ def draw_disturbance(name: str, seed: int) -> Disturbance:
         return Disturbance(name, int(seed), {}, c.walk_forward, None, "forward",
                            f"a long walk: {3 + c.walk_forward:g} s, no disturbance")
     return Disturbance(name, int(seed), {}, None, None, "forward", "no disturbance")
+
+
+def draw_protocol(names: list[str], weights: list[float] | None, seed: int) -> Disturbance:
+    """A trial protocol's disturbance for trial seed ``seed``: a class drawn with ``weights`` (None: equally
+    likely) from ``names`` by ``default_rng([seed, 105])``, then that class's :func:`draw_disturbance`."""
+    if not names:
+        raise ValueError("draw_protocol needs at least one class")
+    p = None if weights is None else np.asarray(weights, dtype=float) / float(np.sum(weights))
+    k = int(np.random.default_rng([int(seed), 105]).choice(len(names), p=p))
+    return draw_disturbance(names[k], seed)

@@ -8,7 +8,8 @@ or its proxy), the cost (thesis Sec. 5.1), the GP hyperparameters (Sec. 5.2) and
 One module per section, each holding the section's dataclass (its defaults are the parser's) and its parser:
 :mod:`~.experiment`, :mod:`~.parameters` (and ``[fixed_gains]``), :mod:`~.sim`, :mod:`~.real`,
 :mod:`~.sources`, :mod:`~.cost`, :mod:`~.model`, :mod:`~.stop`, :mod:`~.safety`, :mod:`~.calibration`
-(``[calibrate]`` and the calibration file). :mod:`~.table` reads one TOML table, :mod:`~.overrides` applies
+(``[calibrate]`` and the calibration file), :mod:`~.protocol` (disturbances drawn per trial).
+:mod:`~.table` reads one TOML table, :mod:`~.overrides` applies
 ``--set``, :mod:`~.worlds` and :mod:`~.robots` hand worlds and robots to :mod:`mfgait.sim.checks`;
 :mod:`~.document` puts the sections together.
 
@@ -32,6 +33,7 @@ from mfgait.experiment.config.experiment import CONFIG_METHODS, PLANES, Experime
 from mfgait.experiment.config.model import KERNELS, MODEL_PRIORS, TRANSFORMS, ModelConfig
 from mfgait.experiment.config.overrides import apply_overrides
 from mfgait.experiment.config.parameters import Parameter
+from mfgait.experiment.config.protocol import ProtocolConfig
 from mfgait.experiment.config.real import BACKENDS, RealConfig
 from mfgait.experiment.config.robots import check_world_robots, set_robot
 from mfgait.experiment.config.safety import SafetyConfig
@@ -44,6 +46,7 @@ __all__ = [
     "KLD_FILTERS", "MODEL_PRIORS", "PLANES", "PSI_J_RATIO", "SECTIONS", "SOURCE_RULES", "S_RATIO",
     "THESIS_DEFAULT_COST", "TRANSFORMS",
     "CalibrateConfig", "CostConfig", "ExperimentConfig", "ExperimentSection", "ModelConfig", "Parameter",
+    "ProtocolConfig",
     "RealConfig", "SafetyConfig", "SimConfig", "SourcesConfig", "StopConfig",
     "apply_overrides", "calibration_path_for", "check_world_robots", "load_config", "parse_config",
     "scale_penalty", "set_robot",

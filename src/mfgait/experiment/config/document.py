@@ -21,6 +21,7 @@ from mfgait.experiment.config.experiment import parse_experiment
 from mfgait.experiment.config.model import ModelConfig, parse_model
 from mfgait.experiment.config.overrides import apply_overrides
 from mfgait.experiment.config.parameters import Parameter, parse_fixed_gains, parse_parameters
+from mfgait.experiment.config.protocol import ProtocolConfig, parse_protocol
 from mfgait.experiment.config.real import RealConfig, parse_real
 from mfgait.experiment.config.robots import check_world_robots, set_robot
 from mfgait.experiment.config.safety import SafetyConfig, parse_safety
@@ -30,7 +31,7 @@ from mfgait.experiment.config.stop import StopConfig, parse_stop
 from mfgait.experiment.config.table import Table
 
 SECTIONS = ("experiment", "parameters", "fixed_gains", "sim", "real", "sources", "cost", "model", "stop",
-            "calibrate", "safety")
+            "calibrate", "safety", "protocol")
 REQUIRED_SECTIONS = ("experiment", "parameters", "sources")
 
 
@@ -53,6 +54,7 @@ class ExperimentConfig:
     calibration_path: Path | None = None  # the calibration file merged in, if any
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     source_rule: str = SourcesConfig.rule  # [sources] rule: MF-ES's source choice (mfgait.bo.methods.MultiFidelityES)
+    protocol: ProtocolConfig = field(default_factory=ProtocolConfig)  # [protocol]: disturbances drawn per trial
 
     @property
     def transform(self) -> str:
@@ -177,10 +179,11 @@ def parse_config(data: dict, path: str | Path = "<config>") -> ExperimentConfig:
     stop = parse_stop(data.get("stop", {}), path)
     safety = parse_safety(data.get("safety", {}), path)
     calibrate = parse_calibrate(data.get("calibrate", {}), path)
+    protocol = parse_protocol(data.get("protocol"), path)
     return ExperimentConfig(
         path=path, name=ex.name, plane=ex.plane, seed=ex.seed, method=ex.method, parameters=parameters,
         fixed_gains=fixed, sim=sim, real=real, costs=sources.costs, cost=cost, model=model, stop=stop,
-        calibrate=calibrate, safety=safety, source_rule=sources.rule,
+        calibrate=calibrate, safety=safety, source_rule=sources.rule, protocol=protocol,
     )
 
 
