@@ -28,6 +28,15 @@ except ImportError as exc:  # the [dashboard] extra is optional, but CI installs
                 allow_module_level=True)
 
 
+BASE = "http://127.0.0.1:8750"
+
+
+def _client(app, page_token: bool = True):
+    """Starlette's TestClient as the dashboard's own page talks to it: its address as Host, and the page token
+    that state-changing requests carry (mfgait.dashboard.guard)."""
+    return TestClient(app, base_url=BASE, headers={"X-Mfgait-Token": app.page_token} if page_token else {})
+
+
 def bowl(p):
     return float((p["x"] - 0.3) ** 2 + (p["y"] - 0.5) ** 2)
 
@@ -55,7 +64,7 @@ def db(tmp_path):
 
 @pytest.fixture
 def client(db):
-    with TestClient(create_app(db)) as c:
+    with _client(create_app(db)) as c:
         yield c
 
 
@@ -114,7 +123,7 @@ def test_model_of_a_constraint_study_is_the_optimizers(tmp_path):
     st = constraint_study(path, n=10)
     last = st.ask()  # a proposal from all complete trials, still running: the page shows its model
     st.close()
-    with TestClient(create_app(path)) as c:
+    with _client(create_app(path)) as c:
         m = c.get("/api/model").json()
         pr = c.post("/api/predict", json={"params": last.params}).json()
     assert m["kind"] == "grid" and m["hyperparameters"] == "proposal" and m["transform"] == "log"
@@ -139,7 +148,7 @@ def test_model_slices_for_three_parameters(tmp_path):
     with Study.create(path, {"a": (0, 1), "b": (0, 1), "c": (0, 1)}, {"real": 1.0}, method="es") as s:
         for p in ({"a": 0.2, "b": 0.3, "c": 0.4}, {"a": 0.8, "b": 0.1, "c": 0.9}):
             s.tell(s.ask(p), sum(p.values()))
-    with TestClient(create_app(path)) as c:
+    with _client(create_app(path)) as c:
         m = c.get("/api/model").json()
     assert m["kind"] == "slices" and [sl["name"] for sl in m["slices"]] == ["a", "b", "c"]
     assert all(len(sl["mean"]) == 81 and sl["sim_mean"] is None for sl in m["slices"])
@@ -190,7 +199,10 @@ def test_log_upload_is_costed_like_the_console(client, db, tmp_path):
     assert r.status_code == 400 and "cannot use this log" in r.json()["error"]
     logs = db.with_name("s-dashboard") / "logs"
     assert list(logs.iterdir()) == []  # the refused upload is not kept
-    assert client.post("/api/operator/log", data={"number": "6"}).status_code == 400  # no file
+    # a form without a file is not multipart: refused by its content type
+    assert client.post("/api/operator/log", data={"number": "6"}).status_code == 415
+    r = client.post("/api/operator/log", data={"number": "6"}, files={"other": ("a.txt", b"1")})
+    assert r.status_code == 400 and "needs a 'file'" in r.json()["error"]  # multipart, but no file
     assert client.post("/api/operator/log", data={"number": "x"}, files={"file": ("a.csv", b"1")}).status_code == 400
     r = client.post("/api/operator/log", data={"number": "6"}, files={"file": ("my log.csv", log.read_bytes())})
     assert r.status_code == 200, r.text
@@ -239,7 +251,7 @@ def test_video_of_the_simulated_trial_is_rendered_once_and_cached(tmp_path):
                       options={"config": {"fixed_gains": {"ArmAngleY.P": 1.0}, "sim": {"world": {}},
                                           "cost": {"walk_in_place": 1.0, "walk_forward": 2.0}}}) as s:
         s.ask({"FootAngleY.P": 0.5, "FootAngleY.D": 1.0})
-    with TestClient(create_app(db)) as client:
+    with _client(create_app(db)) as client:
         _render(client, db, Image)
 
 
@@ -275,20 +287,20 @@ def test_page_and_assets_are_local(client):
 
 
 def test_missing_study_is_503(tmp_path):
-    with TestClient(create_app(tmp_path / "later.db")) as c:
+    with _client(create_app(tmp_path / "later.db")) as c:
         r = c.get("/api/study")
     assert r.status_code == 503 and "does not exist yet" in r.json()["error"]
 
 
 def test_token_is_required_when_set(db):
-    with TestClient(create_app(db, token="s3cret-token")) as c:
+    with _client(create_app(db, token="s3cret-token")) as c:
         for path in ("/", "/api/study", "/api/trials", "/static/app.js"):
             assert c.get(path).status_code == 401, path
         assert c.post("/api/operator", json={"number": 6, "action": "abort"}).status_code == 401
         assert c.get("/api/study", headers={"Authorization": "Bearer wrong-token"}).status_code == 401
         assert c.get("/api/study", headers={"Authorization": "Bearer s3cret-token"}).status_code == 200
         assert c.get("/api/trials?token=s3cret-token").status_code == 200
-    with TestClient(create_app(db, token="s3cret-token")) as c:  # the printed URL, then the page's own assets
+    with _client(create_app(db, token="s3cret-token")) as c:  # the printed URL, then the page's own assets
         first = c.get("/?token=s3cret-token")
         assert first.status_code == 200 and "HttpOnly" in first.headers["set-cookie"]
         assert c.get("/static/app.js").status_code == 200 and c.get("/api/study").status_code == 200

@@ -15,6 +15,9 @@ def add_server_options(p: argparse.ArgumentParser, port_help: str) -> None:
                    help=f"address to bind (default {DEFAULT_HOST}, this machine only; any other needs a token)")
     p.add_argument("--token", default=None,
                    help=f"require this token on every request (default: ${TOKEN_ENV}); open the printed URL")
+    p.add_argument("--allow-host", action="append", default=[], metavar="NAME",
+                   help="a further host name the page may be opened by (a DNS alias, a proxy); repeatable. "
+                   "Other names are refused (DNS rebinding)")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -42,13 +45,21 @@ def require_stack() -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mfgait.dashboard.server import check_port, resolve_token, serve, url_of
+    from mfgait.dashboard.server import check_port, new_page_token, resolve_token, serve, url_of
     from mfgait.study import Study
 
     require_stack()
     port = check_port(args.port)
     token = resolve_token(args.host, args.token)
     Study.load(args.study).close()  # a missing, foreign or corrupt file is refused here, with its message
+    page_token = new_page_token()
     print(f"dashboard of {args.study}: {url_of(args.host, port, token)}  (Ctrl-C stops)", flush=True)
-    serve(args.study, args.host, port, token)
+    print(page_token_note(page_token, token), flush=True)
+    serve(args.study, args.host, port, token, page_token, tuple(args.allow_host))
     return 0
+
+
+def page_token_note(page_token: str, token: str | None) -> str:
+    """The line that tells a script how to send a state-changing request (docs/dashboard.md)."""
+    alt = " or 'Authorization: Bearer <--token>'" if token else ""
+    return f"  POST requests (scripts) need the header 'X-Mfgait-Token: {page_token}'{alt}; the page sends it itself"

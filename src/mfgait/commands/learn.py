@@ -77,6 +77,9 @@ def _start_dashboard(args: argparse.Namespace, cfg):  # noqa: ANN001 - Experimen
     token = resolve_token(args.host, args.token)
     if args.study is None:
         args.study = default_study_path(cfg, args.method or cfg.method)
-    server = BackgroundServer(args.study, args.host, check_port(args.port), token)
+    server = BackgroundServer(args.study, args.host, check_port(args.port), token, tuple(args.allow_host))
     print(f"dashboard: {server.start()}", flush=True)
+    from mfgait.commands.dashboard import page_token_note
+
+    print(page_token_note(server.page_token, token), flush=True)
     return server

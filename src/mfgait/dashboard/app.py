@@ -19,15 +19,19 @@ Endpoints
 ``GET /files/{name}``            a rendered video from the study's output folder
 
 With a token, every request needs it (``Authorization: Bearer T``, or ``?token=T``), else 401.
+Every request then passes :mod:`mfgait.dashboard.guard` (``Host``, ``Origin``, the page token and a JSON body
+on state-changing requests), so that no other web page can drive the dashboard.
 """
 
 from __future__ import annotations
 
 import contextlib
 import hmac
+import html
 import json
 import math
 import re
+import secrets
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -41,6 +45,7 @@ from starlette.routing import Mount, Route
 from starlette.staticfiles import StaticFiles
 
 from mfgait.dashboard import state
+from mfgait.dashboard.guard import guard
 from mfgait.dashboard.model import ModelCache, predict
 from mfgait.dashboard.video import VideoJobs, output_dir, video_spec
 from mfgait.errors import LogFormatError, MfgaitError, StorageError, TrialStateError
@@ -320,12 +325,26 @@ def _async_errors(fn: Any) -> Any:
     return endpoint
 
 
-def create_app(study_path: str | Path, token: str | None = None) -> Any:
-    """The dashboard of the study at ``study_path`` (an ASGI app; with ``token``, every request needs it)."""
+PAGE_TOKEN_META = '<meta name="mfgait-token" content="">'
+
+
+def create_app(study_path: str | Path, token: str | None = None, host: str = "127.0.0.1",
+               page_token: str | None = None, allow_hosts: tuple[str, ...] = ()) -> Any:
+    """The dashboard of the study at ``study_path`` served on the address ``host`` (an ASGI app).
+
+    With ``token``, every request needs it (:class:`TokenMiddleware`). Every request passes
+    :func:`mfgait.dashboard.guard.guard` for ``host`` (and the further names ``allow_hosts``); ``page_token``
+    (default: a new random one) is the token state-changing requests carry, embedded in the served page.
+    The returned app's ``page_token`` attribute holds it."""
     dash = Dashboard(Path(study_path))
+    page_token = page_token or secrets.token_urlsafe(24)
+    page = (STATIC / "index.html").read_text(encoding="utf-8")
+    if PAGE_TOKEN_META not in page:
+        raise RuntimeError(f"{STATIC / 'index.html'} lacks {PAGE_TOKEN_META}")
+    page = page.replace(PAGE_TOKEN_META, f'<meta name="mfgait-token" content="{html.escape(page_token)}">')
 
     def index(request: Request) -> Response:
-        return FileResponse(STATIC / "index.html", media_type="text/html", headers={"Cache-Control": "no-store"})
+        return Response(page, media_type="text/html", headers={"Cache-Control": "no-store"})
 
     def note(request: Request, body: Any, number: str) -> dict:
         try:
@@ -354,4 +373,7 @@ def create_app(study_path: str | Path, token: str | None = None) -> Any:
 
     app = Starlette(routes=routes, lifespan=lifespan)
     app.state.dashboard = dash
-    return TokenMiddleware(app, token) if token else app
+    guarded = guard(app, host, page_token, token, allow_hosts)
+    outer = TokenMiddleware(guarded, token) if token else guarded
+    outer.page_token = page_token
+    return outer

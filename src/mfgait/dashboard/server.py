@@ -3,7 +3,8 @@ of the learn process (``mfgait learn --dashboard``), stopped cleanly when learni
 
 The default bind is 127.0.0.1 (this machine only). Any other address needs a token (``--token`` or the
 environment variable ``MFGAIT_DASHBOARD_TOKEN``): the robot network is shared, and the page can approve
-real trials.
+real trials. On every bind, requests pass :mod:`mfgait.dashboard.guard` (Host, Origin, the page token that
+state-changing requests carry, JSON bodies), so that no other web page can drive it.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import ipaddress
 import os
+import secrets
 import threading
 import time
 from pathlib import Path
@@ -50,13 +52,20 @@ def check_port(port: int) -> int:
     return int(port)
 
 
-def _config(study_path: Path, host: str, port: int, token: str | None) -> Any:
+def new_page_token() -> str:
+    """A fresh page token (:mod:`mfgait.dashboard.guard`): what every state-changing request must carry."""
+    return secrets.token_urlsafe(24)
+
+
+def _config(study_path: Path, host: str, port: int, token: str | None, page_token: str | None = None,
+            allow_hosts: tuple[str, ...] = ()) -> Any:
     import uvicorn
 
     from mfgait.dashboard.app import create_app
 
-    return uvicorn.Config(create_app(study_path, token), host=host, port=port, log_level="warning",
-                          access_log=False, lifespan="on")
+    app = create_app(study_path, token, host=host, page_token=page_token or new_page_token(),
+                     allow_hosts=tuple(allow_hosts))
+    return uvicorn.Config(app, host=host, port=port, log_level="warning", access_log=False, lifespan="on")
 
 
 def url_of(host: str, port: int, token: str | None) -> str:
@@ -64,25 +73,27 @@ def url_of(host: str, port: int, token: str | None) -> str:
     return f"http://{h}:{port}/" + (f"?token={token}" if token else "")
 
 
-def serve(study_path: Path, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, token: str | None = None) -> None:
+def serve(study_path: Path, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, token: str | None = None,
+          page_token: str | None = None, allow_hosts: tuple[str, ...] = ()) -> None:
     """Serve in the foreground until Ctrl-C (the study's presence file says a dashboard can answer meanwhile)."""
     import uvicorn
 
     from mfgait.study.presence import serving
 
     with serving(study_path, url_of(host, port, token)):
-        uvicorn.Server(_config(study_path, host, port, token)).run()
+        uvicorn.Server(_config(study_path, host, port, token, page_token, allow_hosts)).run()
 
 
 class BackgroundServer:
     """uvicorn in a daemon thread; ``start()`` waits until it listens and returns the URL, ``stop()`` ends it."""
 
     def __init__(self, study_path: Path, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT,
-                 token: str | None = None) -> None:
+                 token: str | None = None, allow_hosts: tuple[str, ...] = ()) -> None:
         import uvicorn
 
         self.host, self.token = host, token
-        self.server = uvicorn.Server(_config(study_path, host, port, token))
+        self.page_token = new_page_token()
+        self.server = uvicorn.Server(_config(study_path, host, port, token, self.page_token, allow_hosts))
         self.thread = threading.Thread(target=self.server.run, name="mfgait-dashboard", daemon=True)
         self.port = port
         self.study_path = Path(study_path)

@@ -3,6 +3,8 @@
 
 const POLL_MS = 1500;
 const TOKEN = new URLSearchParams(location.search).get("token");
+// the page token the server embedded in this page: every state-changing request carries it (mfgait.dashboard.guard)
+const PAGE_TOKEN = (document.querySelector('meta[name="mfgait-token"]') || {}).content || "";
 const SVGNS = "http://www.w3.org/2000/svg";
 let S = null;            // last /api/study
 let T = [];              // last /api/trials
@@ -41,6 +43,7 @@ function secs(v) { return v === null || v === undefined ? "–" : (v < 60 ? `${v
 async function api(path, opts = {}) {
   const headers = Object.assign({}, opts.headers || {});
   if (TOKEN) headers["Authorization"] = "Bearer " + TOKEN;
+  headers["X-Mfgait-Token"] = PAGE_TOKEN;
   if (opts.json !== undefined) { headers["Content-Type"] = "application/json"; opts.body = JSON.stringify(opts.json); }
   const r = await fetch(path, Object.assign({}, opts, { headers, cache: "no-store" }));
   let data = null;
@@ -312,6 +315,7 @@ async function uploadLog(number, input, req) {
   fd.append("file", input.files[0]);
   try {
     const headers = TOKEN ? { Authorization: "Bearer " + TOKEN } : {};
+    headers["X-Mfgait-Token"] = PAGE_TOKEN;
     const r = await fetch("api/operator/log", { method: "POST", body: fd, headers });
     const data = await r.json();
     if (!r.ok) throw new Error(data.error || r.statusText);
