@@ -91,57 +91,8 @@ def build_setup(args: argparse.Namespace):
     given_defaults = parse_assignments(args.defaults, "--default")
     if args.study is None and not params:
         raise ConfigError("give a STUDY (to evaluate its recommendation) or --params NAME=VALUE ...")
-    cfg_dict = None
-    source = ""
-    if args.config is not None:
-        from mfgait.experiment.config import load_config
-
-        cfg_dict = load_config(args.config).to_dict()
-        source = f"config {args.config}"
-    if args.study is not None:
-        from mfgait.report.build import study_recommendation
-        from mfgait.report.data import load_study_data
-
-        data = load_study_data(args.study)
-        if cfg_dict is None:
-            cfg_dict = (data.extra.get("options") or {}).get("config")
-        if params:
-            unknown = [n for n in params if n not in data.param_names]
-            names = data.param_names + unknown
-            missing = [n for n in data.param_names if n not in params]
-            if missing:
-                raise ConfigError(f"--params: the study learns {', '.join(data.param_names)}; missing {missing[0]}")
-            source = f"--params with the setup of study {args.study}"
-        else:
-            rec = study_recommendation(data)
-            if rec is None or rec.get("x") is None:
-                from mfgait.experiment.learner import no_recommendation_reason
-
-                now = data.extra.get("recommendation_now")
-                why = no_recommendation_reason(now if isinstance(now, dict) else None, len(data.complete()),
-                                               data.method)
-                raise ConfigError(f"{args.study}: the study has no recommendation: {why}. Evaluate chosen gains "
-                                  "with --params NAME=VALUE ...")
-            params = {n: float(v) for n, v in zip(data.param_names, rec["x"], strict=True)}
-            names = data.param_names
-            source = f"recommendation of study {args.study}"
-    else:
-        names = list(params)
-        source = source or "--params"
-    if args.world is None:
-        backend = ((cfg_dict or {}).get("real") or {}).get("backend")
-        args.world = "real" if backend in ("operator", "command") else "proxy"
-    if args.world == "real":
-        backend = ((cfg_dict or {}).get("real") or {}).get("backend")
-        if backend not in ("operator", "command"):
-            raise ConfigError(f"--world real needs a study or --config whose [real] backend is operator or command "
-                              f"(it is {backend!r})")
-        if backend == "command" and args.config is None:
-            raise ConfigError("--world real with [real] backend = \"command\": give --config CONFIG, the config whose "
-                              "command you trust (a command line stored in a study file is not run)")
-        if args.workers != 1:
-            raise ConfigError("--workers: real trials run one at a time")
-        args.real_config = dict((cfg_dict or {}).get("real") or {})
+    cfg_dict, params, names, source = _evaluated_point(args, params)
+    _choose_world(args, cfg_dict)
     facts = config_facts(cfg_dict, args.world)
     plane = args.plane or facts["plane"]
     if args.robot is not None:
@@ -181,6 +132,69 @@ def build_setup(args: argparse.Namespace):
         suite_trials=args.suite_trials,
         trial_protocol=facts.get("trial_protocol"),
     )
+
+
+def _evaluated_point(args: argparse.Namespace, params: dict[str, float]
+                     ) -> tuple[dict | None, dict[str, float], list[str], str]:
+    """The config (``--config``, else the study's stored one), the evaluated gains (``--params``, else the
+    study's recommendation), their names, and where they came from."""
+    cfg_dict = None
+    source = ""
+    if args.config is not None:
+        from mfgait.experiment.config import load_config
+
+        cfg_dict = load_config(args.config).to_dict()
+        source = f"config {args.config}"
+    if args.study is not None:
+        from mfgait.report.build import study_recommendation
+        from mfgait.report.data import load_study_data
+
+        data = load_study_data(args.study)
+        if cfg_dict is None:
+            cfg_dict = (data.extra.get("options") or {}).get("config")
+        if params:
+            unknown = [n for n in params if n not in data.param_names]
+            names = data.param_names + unknown
+            missing = [n for n in data.param_names if n not in params]
+            if missing:
+                raise ConfigError(f"--params: the study learns {', '.join(data.param_names)}; missing {missing[0]}")
+            source = f"--params with the setup of study {args.study}"
+        else:
+            rec = study_recommendation(data)
+            if rec is None or rec.get("x") is None:
+                from mfgait.experiment.learner import no_recommendation_reason
+
+            now = data.extra.get("recommendation_now")
+            why = no_recommendation_reason(now if isinstance(now, dict) else None, len(data.complete()),
+                                           data.method)
+            raise ConfigError(f"{args.study}: the study has no recommendation: {why}. Evaluate chosen gains "
+                              "with --params NAME=VALUE ...")
+            params = {n: float(v) for n, v in zip(data.param_names, rec["x"], strict=True)}
+            names = data.param_names
+            source = f"recommendation of study {args.study}"
+    else:
+        names = list(params)
+        source = source or "--params"
+    return cfg_dict, params, names, source
+
+
+def _choose_world(args: argparse.Namespace, cfg_dict: dict | None) -> None:
+    """``--world``: default "real" for a config with a real backend (operator or command), else "proxy"; "real"
+    is checked against the config (``args.real_config`` set)."""
+    if args.world is None:
+        backend = ((cfg_dict or {}).get("real") or {}).get("backend")
+        args.world = "real" if backend in ("operator", "command") else "proxy"
+    if args.world == "real":
+        backend = ((cfg_dict or {}).get("real") or {}).get("backend")
+        if backend not in ("operator", "command"):
+            raise ConfigError(f"--world real needs a study or --config whose [real] backend is operator or command "
+                              f"(it is {backend!r})")
+        if backend == "command" and args.config is None:
+            raise ConfigError("--world real with [real] backend = \"command\": give --config CONFIG, the config whose "
+                              "command you trust (a command line stored in a study file is not run)")
+        if args.workers != 1:
+            raise ConfigError("--workers: real trials run one at a time")
+        args.real_config = dict((cfg_dict or {}).get("real") or {})
 
 
 def _suite_classes(names: list[str] | None) -> list[str]:

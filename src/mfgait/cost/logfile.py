@@ -45,16 +45,33 @@ def read_log(path: str | Path) -> TrialLog:
         return TrialLog.load_npz(path)
     tab = read_csv_table(path)
     cols, header = tab.columns, tab.header
+    t = _time_column(path, tab)
+    pitch, roll, source = _measured_angles(path, tab)
+    exp_pitch, exp_roll, expected = _expected_angles(path, tab)
+    phase = cols.get("phase")
+    facts = {k: header[k] for k in ("forward_start", "fell", "fall_time") if k in header}
+    facts["meta"] = _meta(path, header, source, expected)
+    cols_out = {"t": t, "fused_pitch": pitch, "fused_roll": roll, "exp_pitch": exp_pitch, "exp_roll": exp_roll}
+    if phase is not None:
+        cols_out["phase"] = phase
+    for name, v in cols.items():  # keep e / q / trunk columns of a TrialLog CSV
+        if name.startswith(("e_", "q_cmd_", "q_meas_", "trunk_")):
+            cols_out[name] = v
+    return TrialLog.from_columns(facts, cols_out, source=str(path))
 
-    def missing(col: str, hint: str = "") -> LogFormatError:
-        return LogFormatError(f"{path}: missing column {col!r}{hint} (columns: {', '.join(tab.names)})")
 
-    # time
+def _missing(path: Path, tab, col: str, hint: str = "") -> LogFormatError:
+    return LogFormatError(f"{path}: missing column {col!r}{hint} (columns: {', '.join(tab.names)})")
+
+
+def _time_column(path: Path, tab) -> np.ndarray:
+    """The time column (``t`` or ``time``, in the header's ``time_unit``) in seconds, strictly increasing."""
+    cols, header = tab.columns, tab.header
     if "t" in cols and "time" in cols:
         raise LogFormatError(f"{path}: both 't' and 'time' columns; keep one")
     tname = "t" if "t" in cols else "time" if "time" in cols else None
     if tname is None:
-        raise missing("t", " (or 'time')")
+        raise _missing(path, tab, "t", " (or 'time')")
     unit = header.get("time_unit", "s")
     if unit not in TIME_UNITS:
         raise LogFormatError(f"{path}: header time_unit must be one of {', '.join(TIME_UNITS)}, got {unit!r}")
@@ -69,20 +86,24 @@ def read_log(path: str | Path) -> TrialLog:
             f"{path}: line {tab.line_of(k)}, column {tname!r}: time {float(cols[tname][k])!r} does not increase "
             f"(previous {float(cols[tname][k - 1])!r} on line {tab.line_of(k - 1)}); time must be strictly increasing"
         )
+    return t
 
-    # measured angles
+
+def _measured_angles(path: Path, tab) -> tuple[np.ndarray, np.ndarray, str]:
+    """The measured fused pitch and roll: given as columns, or from a unit quaternion; and which it was."""
+    cols = tab.columns
     if "fused_pitch" in cols or "fused_roll" in cols:
         for c in ("fused_pitch", "fused_roll"):
             if c not in cols:
-                raise missing(c)
+                raise _missing(path, tab, c)
         pitch, roll = cols["fused_pitch"], cols["fused_roll"]
         _check_range(path, tab, "fused_pitch", pitch, math.pi / 2)
         _check_range(path, tab, "fused_roll", roll, math.pi / 2)
-        source = "fused"
-    elif any(c in cols for c in _QUAT):
+        return pitch, roll, "fused"
+    if any(c in cols for c in _QUAT):
         for c in _QUAT:
             if c not in cols:
-                raise missing(c, " (a quaternion needs qw, qx, qy, qz)")
+                raise _missing(path, tab, c, " (a quaternion needs qw, qx, qy, qz)")
         q = np.column_stack([cols[c] for c in _QUAT])
         norms = np.linalg.norm(q, axis=1)
         bad = np.flatnonzero(np.abs(norms - 1.0) > 0.1)
@@ -93,20 +114,22 @@ def read_log(path: str | Path) -> TrialLog:
                 f"{norms[k]:.4g}; expected a unit quaternion"
             )
         pitch, roll, _, _ = fused_from_quat_array(q)
-        source = "quaternion"
-    else:
-        raise missing("fused_pitch", " (and 'fused_roll', or a quaternion qw, qx, qy, qz)")
+        return pitch, roll, "quaternion"
+    raise _missing(path, tab, "fused_pitch", " (and 'fused_roll', or a quaternion qw, qx, qy, qz)")
 
-    # expected angles
+
+def _expected_angles(path: Path, tab) -> tuple[np.ndarray, np.ndarray, ExpectedAngles | None]:
+    """The expected fused pitch and roll: given as columns, or the header's sinusoid at the ``phase`` column
+    (then also its :class:`ExpectedAngles`)."""
+    cols, header = tab.columns, tab.header
     phase = cols.get("phase")
     exp_keys = [k for k in header if k.startswith("expected_")]
     if "exp_pitch" in cols or "exp_roll" in cols:
         for c in ("exp_pitch", "exp_roll"):
             if c not in cols:
-                raise missing(c)
-        exp_pitch, exp_roll = cols["exp_pitch"], cols["exp_roll"]
-        expected = None
-    elif exp_keys:
+                raise _missing(path, tab, c)
+        return cols["exp_pitch"], cols["exp_roll"], None
+    if exp_keys:
         for k in exp_keys:
             if k not in EXPECTED_HEADER_KEYS:
                 raise LogFormatError(
@@ -116,12 +139,15 @@ def read_log(path: str | Path) -> TrialLog:
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
                 raise LogFormatError(f"{path}: header {k!r} must be a finite number (rad), got {v!r}")
         if phase is None:
-            raise missing("phase", " (needed with the expected_* sinusoid header constants)")
+            raise _missing(path, tab, "phase", " (needed with the expected_* sinusoid header constants)")
         expected = ExpectedAngles(**{k[len("expected_") :]: float(header[k]) for k in exp_keys})
-        exp_pitch, exp_roll = expected.pitch(phase), expected.roll(phase)
-    else:
-        raise missing("exp_pitch", " (and 'exp_roll', or the expected_* sinusoid header constants with 'phase')")
+        return expected.pitch(phase), expected.roll(phase), expected
+    raise _missing(path, tab, "exp_pitch",
+                   " (and 'exp_roll', or the expected_* sinusoid header constants with 'phase')")
 
+
+def _meta(path: Path, header: dict, source: str, expected: ExpectedAngles | None) -> dict:
+    """The log's ``meta``: the header's ``meta`` object, its other keys, where the angles came from."""
     meta = header.get("meta", {})
     if not isinstance(meta, dict):
         raise LogFormatError(f"{path}: header 'meta' must be a JSON object, got {meta!r}")
@@ -133,15 +159,7 @@ def read_log(path: str | Path) -> TrialLog:
     meta.setdefault("measured_from", source)
     if expected is not None:
         meta.setdefault("expected", expected.to_dict())
-    facts = {k: header[k] for k in ("forward_start", "fell", "fall_time") if k in header}
-    facts["meta"] = meta
-    cols_out = {"t": t, "fused_pitch": pitch, "fused_roll": roll, "exp_pitch": exp_pitch, "exp_roll": exp_roll}
-    if phase is not None:
-        cols_out["phase"] = phase
-    for name, v in cols.items():  # keep e / q / trunk columns of a TrialLog CSV
-        if name.startswith(("e_", "q_cmd_", "q_meas_", "trunk_")):
-            cols_out[name] = v
-    return TrialLog.from_columns(facts, cols_out, source=str(path))
+    return meta
 
 
 def _check_range(path: Path, tab, name: str, v: np.ndarray, limit: float) -> None:

@@ -140,14 +140,38 @@ def run_calibration(
     c = cfg.calibrate
     default = default_params(cfg)
     cal = Calibration(default=default)
-    gains = cfg.gains(default)
     work = copy.deepcopy(cfg)  # s and psi_J are scaled by the default cost measured below
     shown = ", ".join(f"{k}={v:g}" for k, v in default.items())
     say(f"calibrating {cfg.name} at the default gains {shown}: {c.sim_evals} sim "
         f"evaluations of {cfg.sim.trials} trials, {c.real_evals} real ({cfg.real.backend}), {c.spread_evals} sim "
         "at random points")
     t0 = time.perf_counter()
-    for k in range(c.sim_evals):  # integrals only; the penalty is added once s is known
+    _sim_at_default(cfg, sim, cal, say, t0)
+    sim_as_real = getattr(real, "batch", None) if getattr(real, "name", None) == "sim" else None
+    if sim_as_real is not None:
+        _sim_as_real_at_default(cfg, sim_as_real, cal, say, t0)
+    _real_at_default(cfg, real, cal, say, t0)
+    # the penalty's scale (thesis: s = 7.5, psi_J = 25 at a default cost of 16.28): the mean real integral
+    # at the default gains, before the penalty (which depends on s), times the configured ratios
+    cal.default_cost = float(np.mean(cal.real))
+    scale_penalty(work.cost, cal.default_cost)
+    cal.s, cal.psi_j = work.cost.s, work.cost.psi_j
+    nu = costing.penalty(work, default)
+    cal.sim = [v + nu for v in cal.sim]
+    cal.real = [v + nu for v in cal.real]
+    say(f"  default cost {cal.default_cost:.4g}: penalty s = {work.cost.s:.4g}, psi_J = {work.cost.psi_j:.4g}"
+        f"{' (as configured)' if work.cost.scaled_by == 'absolute' else ''}; nu at the default = {nu:.3g}")
+    _spread(cfg, work, sim, cal, say)
+    cal.model = estimate(cfg, cal)
+    return cal
+
+
+def _sim_at_default(cfg: ExperimentConfig, sim: SimBatch, cal: Calibration, say, t0: float) -> None:
+    """``sim_evals`` simulation evaluations at the default gains (integrals only; the penalty is added once s
+    is known)."""
+    c = cfg.calibrate
+    gains = cfg.gains(cal.default)
+    for k in range(c.sim_evals):
         seeds = [trial_seed(cfg.seed, CALIBRATE_STREAM, k, r) for r in range(cfg.sim.trials)]
         outs = sim.run(gains, seeds)
         v, falls = _sim_eval_value(cfg, outs)
@@ -155,17 +179,29 @@ def run_calibration(
         cal.sim_falls += falls
         fell = f"  ({falls} fell)" if falls else ""
         say(f"  sim  {k + 1}/{c.sim_evals}: {v:.4f}{fell}  [{time.perf_counter() - t0:.0f} s]")
-    k = 0
-    attempts = 0
-    sim_as_real = getattr(real, "batch", None) if getattr(real, "name", None) == "sim" else None
-    while sim_as_real is not None and len(cal.real) < c.real_evals:
-        # [real] backend = "sim": a "real" evaluation is a simulation evaluation (N trials) on other seeds
+
+
+def _sim_as_real_at_default(cfg: ExperimentConfig, batch: SimBatch, cal: Calibration, say, t0: float) -> None:
+    """[real] backend = "sim": a "real" evaluation is a simulation evaluation (N trials) on other seeds."""
+    c = cfg.calibrate
+    gains = cfg.gains(cal.default)
+    while len(cal.real) < c.real_evals:
         seeds = [trial_seed(cfg.seed, CALIBRATE_STREAM, 1000 + len(cal.real), r) for r in range(cfg.sim.trials)]
-        v, falls = _sim_eval_value(cfg, sim_as_real.run(gains, seeds))
+        v, falls = _sim_eval_value(cfg, batch.run(gains, seeds))
         cal.real.append(v)
         cal.real_falls += falls
         say(f"  real {len(cal.real)}/{c.real_evals}: {v:.4f}{f'  ({falls} fell)' if falls else ''}  "
             f"[{time.perf_counter() - t0:.0f} s]")
+
+
+def _real_at_default(cfg: ExperimentConfig, real: RealBackend, cal: Calibration, say, t0: float) -> None:
+    """The real experiments at the default gains until ``real_evals`` are usable (a fall or a skip is not;
+    at most 3 x ``real_evals`` attempts)."""
+    c = cfg.calibrate
+    default = cal.default
+    gains = cfg.gains(default)
+    k = 0
+    attempts = 0
     while len(cal.real) < c.real_evals:
         attempts += 1
         if attempts > 3 * c.real_evals:
@@ -197,16 +233,12 @@ def run_calibration(
         v = float(res.cost)
         cal.real.append(v)
         say(f"  real {len(cal.real)}/{c.real_evals}: {v:.4f}  [{time.perf_counter() - t0:.0f} s]")
-    # the penalty's scale (thesis: s = 7.5, psi_J = 25 at a default cost of 16.28): the mean real integral
-    # at the default gains, before the penalty (which depends on s), times the configured ratios
-    cal.default_cost = float(np.mean(cal.real))
-    scale_penalty(work.cost, cal.default_cost)
-    cal.s, cal.psi_j = work.cost.s, work.cost.psi_j
-    nu = costing.penalty(work, default)
-    cal.sim = [v + nu for v in cal.sim]
-    cal.real = [v + nu for v in cal.real]
-    say(f"  default cost {cal.default_cost:.4g}: penalty s = {work.cost.s:.4g}, psi_J = {work.cost.psi_j:.4g}"
-        f"{' (as configured)' if work.cost.scaled_by == 'absolute' else ''}; nu at the default = {nu:.3g}")
+
+
+def _spread(cfg: ExperimentConfig, work: ExperimentConfig, sim: SimBatch, cal: Calibration, say) -> None:
+    """``spread_evals`` simulation evaluations at random points of the box (for the signal std), valued with
+    the penalty scaled by the measured default cost (``work``)."""
+    c = cfg.calibrate
     rng = np.random.default_rng([cfg.seed, CALIBRATE_STREAM, 7])
     lo = np.array([p.low for p in cfg.parameters])
     hi = np.array([p.high for p in cfg.parameters])
@@ -220,8 +252,6 @@ def run_calibration(
         cal.spread_points.append([float(a) for a in x])
         say(f"  spread {k + 1}/{c.spread_evals} at [{', '.join(f'{a:.3f}' for a in x)}]: {v:.4f}"
             f"{f'  ({falls} fell)' if falls else ''}")
-    cal.model = estimate(cfg, cal)
-    return cal
 
 
 def _protocol(cfg: ExperimentConfig) -> dict[str, float]:

@@ -2,8 +2,8 @@
 
 - :mod:`mfgait.gait.fused`: fused angles (pitch, roll, yaw, hemisphere) and their inverse;
 - :mod:`mfgait.gait.filters`: mean filter, least-squares slope, deadbands, half-life integrator;
-- :mod:`mfgait.gait.feedback`: expected fused angles, the PID vector e in R^6, the 5x6 gain matrix and
-  the five corrective actions;
+- :mod:`mfgait.gait.feedback`: expected fused angles and the PID vector e in R^6;
+- :mod:`mfgait.gait.gains`: the 5x6 gain matrix with its named gains and the five corrective actions;
 - :mod:`mfgait.gait.config`, :mod:`~mfgait.gait.control`, :mod:`~mfgait.gait.motion`,
   :mod:`~mfgait.gait.poses`, :mod:`~mfgait.gait.engine`: control interface, motion pattern generator in
   the abstract leg space, leg interface with the analytic IK, and the per-tick engine;

@@ -135,6 +135,48 @@ def write_index(path: Path, data: StudyData, summary: dict, figures: dict[str, P
     """Write the HTML page tying the figures together."""
     e = html.escape
     names = data.param_names
+    rows = _summary_rows(names, summary)
+    notes = "".join(f"<p class='note'>{e(n)}</p>" for n in summary.get("notes", []))
+    figs = []
+    for key in ORDER:
+        if key not in figures:
+            continue
+        title, cap = CAPTIONS[key]
+        figs.append(
+            f"<figure><h2>{e(title)}</h2><img src='{e(figures[key].name)}' alt='{e(title)}'>"
+            f"<figcaption>{e(cap)}</figcaption></figure>"
+        )
+    page = f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>mfgait report: {e(Path(data.path).name)}</title>
+<style>
+body {{ font-family: sans-serif; max-width: 1400px; margin: 1em auto; padding: 0 1em; }}
+table {{ border-collapse: collapse; margin: 1em 0; }}
+th, td {{ border: 1px solid #ccc; padding: 3px 8px; text-align: left; vertical-align: top; font-size: 0.9em; }}
+img {{ max-width: 100%; }}
+figure {{ margin: 2em 0; }}
+figcaption {{ color: #444; font-size: 0.9em; }}
+.note {{ background: #fff3cd; padding: 0.5em; }}
+td.sim {{ color: #1f77b4; }} td.real {{ color: #d62728; }}
+table.trials tr:not(.state-complete) td {{ color: #777; background: #f4f4f4; }}
+</style></head><body>
+<h1>mfgait study report</h1>
+<p>Study <code>{e(data.path)}</code>, method <b>{e(data.method)}</b>, parameters {e(", ".join(names))}.</p>
+{notes}
+<table>{"".join(rows)}</table>
+{"".join(figs)}
+<h2>Trials</h2>
+{trial_table(data)}
+</body></html>
+"""
+    path = Path(path)
+    path.write_text(page, encoding="utf-8")
+    return path
+
+
+def _summary_rows(names: list[str], summary: dict) -> list[str]:
+    """The summary table's rows: trials and evaluations per source, falls, cost, stop reason, recommendation,
+    best observed real trial, KLD."""
+    e = html.escape
     rows = []
     per = summary.get("per_source", {})
     for src in sorted(per):
@@ -181,38 +223,4 @@ def write_index(path: Path, data: StudyData, summary: dict, figures: dict[str, P
             f"{e(_fmt(kld.get('last_filtered')))}, threshold {e(_fmt(kld.get('eps')))}, stop iteration "
             f"{e(_fmt(kld.get('stop_iteration')))}</td></tr>"
         )
-    notes = "".join(f"<p class='note'>{e(n)}</p>" for n in summary.get("notes", []))
-    figs = []
-    for key in ORDER:
-        if key not in figures:
-            continue
-        title, cap = CAPTIONS[key]
-        figs.append(
-            f"<figure><h2>{e(title)}</h2><img src='{e(figures[key].name)}' alt='{e(title)}'>"
-            f"<figcaption>{e(cap)}</figcaption></figure>"
-        )
-    page = f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>mfgait report: {e(Path(data.path).name)}</title>
-<style>
-body {{ font-family: sans-serif; max-width: 1400px; margin: 1em auto; padding: 0 1em; }}
-table {{ border-collapse: collapse; margin: 1em 0; }}
-th, td {{ border: 1px solid #ccc; padding: 3px 8px; text-align: left; vertical-align: top; font-size: 0.9em; }}
-img {{ max-width: 100%; }}
-figure {{ margin: 2em 0; }}
-figcaption {{ color: #444; font-size: 0.9em; }}
-.note {{ background: #fff3cd; padding: 0.5em; }}
-td.sim {{ color: #1f77b4; }} td.real {{ color: #d62728; }}
-table.trials tr:not(.state-complete) td {{ color: #777; background: #f4f4f4; }}
-</style></head><body>
-<h1>mfgait study report</h1>
-<p>Study <code>{e(data.path)}</code>, method <b>{e(data.method)}</b>, parameters {e(", ".join(names))}.</p>
-{notes}
-<table>{"".join(rows)}</table>
-{"".join(figs)}
-<h2>Trials</h2>
-{trial_table(data)}
-</body></html>
-"""
-    path = Path(path)
-    path.write_text(page, encoding="utf-8")
-    return path
+    return rows

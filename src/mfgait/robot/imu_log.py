@@ -95,6 +95,34 @@ def write_imu_log(
     header keys); fell: the trial's fall flag; meta: a JSON object kept as the ``meta`` header.
     """
     path = Path(path)
+    t, wxyz, dropped = _clean_samples(path, stamps, quats_xyzw)
+    exp = expected or ExpectedAngles()
+    ph = None
+    if phase is not None:
+        t, wxyz, ph = _on_phase(path, t, wxyz, phase)
+    elif exp.pitch_mag != 0.0 or exp.roll_mag != 0.0:
+        raise LogFormatError(f"{path}: expected-angle sinusoids (pitch_mag/roll_mag) need the gait phase")
+    pitch, roll, _, _ = fused_from_quat_array(wxyz)
+    t0 = float(t[0])
+    header: dict[str, object] = {"fell": bool(fell), "fall_time": fall_time, "forward_start": forward_start}
+    if meta:
+        header["meta"] = dict(meta)
+    names = ["t", "qw", "qx", "qy", "qz", "fused_pitch", "fused_roll"]
+    cols = [t - t0, *wxyz.T, pitch, roll]
+    if ph is not None:
+        header.update({f"expected_{k}": float(getattr(exp, k)) for k in EXPECTED_KEYS})
+        names.append("phase")
+        cols.append(ph)
+    else:
+        names += ["exp_pitch", "exp_roll"]
+        cols += [np.full(t.size, exp.pitch_offset), np.full(t.size, exp.roll_offset)]
+    _write_csv(path, header, names, np.column_stack(cols))
+    return ImuLogSummary(path, int(t.size), float(t[-1] - t0), dropped, bool(fell))
+
+
+def _clean_samples(path: Path, stamps, quats_xyzw) -> tuple[np.ndarray, np.ndarray, int]:
+    """The IMU samples checked (one unit quaternion per finite stamp), sorted by stamp, repeated stamps dropped
+    (the first kept), normalized and in (w, x, y, z) order; and how many were dropped."""
     t = np.asarray(stamps, dtype=float).reshape(-1)
     q = np.asarray(quats_xyzw, dtype=float)
     if q.ndim != 2 or q.shape != (t.size, 4):
@@ -116,40 +144,29 @@ def write_imu_log(
     keep = np.concatenate([[True], np.diff(t) > 0])
     dropped = int(np.count_nonzero(~keep))
     t, q = t[keep], q[keep] / norms[order][keep][:, None]
-    wxyz = q[:, [3, 0, 1, 2]]
-    exp = expected or ExpectedAngles()
-    ph = None
-    if phase is not None:
-        pt = np.asarray(phase[0], dtype=float).reshape(-1)
-        pv = np.asarray(phase[1], dtype=float).reshape(-1)
-        if pt.size != pv.size or pt.size < 2:
-            raise LogFormatError(f"{path}: the gait phase needs at least 2 samples (got {pt.size})")
-        po = np.argsort(pt, kind="stable")
-        pt, pv = pt[po], pv[po]
-        pk = np.concatenate([[True], np.diff(pt) > 0])
-        pt, pv = pt[pk], np.unwrap(pv[pk])
-        inside = (t >= pt[0]) & (t <= pt[-1])
-        t, wxyz = t[inside], wxyz[inside]
-        if t.size < 2:
-            raise LogFormatError(f"{path}: fewer than 2 IMU samples lie within the gait phase's time span")
-        ph = _wrap(np.interp(t, pt, pv))
-    elif exp.pitch_mag != 0.0 or exp.roll_mag != 0.0:
-        raise LogFormatError(f"{path}: expected-angle sinusoids (pitch_mag/roll_mag) need the gait phase")
-    pitch, roll, _, _ = fused_from_quat_array(wxyz)
-    t0 = float(t[0])
-    header: dict[str, object] = {"fell": bool(fell), "fall_time": fall_time, "forward_start": forward_start}
-    if meta:
-        header["meta"] = dict(meta)
-    names = ["t", "qw", "qx", "qy", "qz", "fused_pitch", "fused_roll"]
-    cols = [t - t0, *wxyz.T, pitch, roll]
-    if ph is not None:
-        header.update({f"expected_{k}": float(getattr(exp, k)) for k in EXPECTED_KEYS})
-        names.append("phase")
-        cols.append(ph)
-    else:
-        names += ["exp_pitch", "exp_roll"]
-        cols += [np.full(t.size, exp.pitch_offset), np.full(t.size, exp.roll_offset)]
-    data = np.column_stack(cols)
+    return t, q[:, [3, 0, 1, 2]], dropped
+
+
+def _on_phase(path: Path, t: np.ndarray, wxyz: np.ndarray, phase) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The samples within the gait phase's time span and the phase (unwrapped, interpolated, wrapped) at them."""
+    pt = np.asarray(phase[0], dtype=float).reshape(-1)
+    pv = np.asarray(phase[1], dtype=float).reshape(-1)
+    if pt.size != pv.size or pt.size < 2:
+        raise LogFormatError(f"{path}: the gait phase needs at least 2 samples (got {pt.size})")
+    po = np.argsort(pt, kind="stable")
+    pt, pv = pt[po], pv[po]
+    pk = np.concatenate([[True], np.diff(pt) > 0])
+    pt, pv = pt[pk], np.unwrap(pv[pk])
+    inside = (t >= pt[0]) & (t <= pt[-1])
+    t, wxyz = t[inside], wxyz[inside]
+    if t.size < 2:
+        raise LogFormatError(f"{path}: fewer than 2 IMU samples lie within the gait phase's time span")
+    ph = _wrap(np.interp(t, pt, pv))
+    return t, wxyz, ph
+
+
+def _write_csv(path: Path, header: dict[str, object], names: list[str], data: np.ndarray) -> None:
+    """The header lines and the columns, written to a temporary file that then replaces ``path``."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".part")
     with open(tmp, "w", encoding="utf-8", newline="") as fh:
@@ -159,4 +176,3 @@ def write_imu_log(
         for row in data:
             fh.write(",".join(repr(float(v)) for v in row) + "\n")
     tmp.replace(path)  # a reader never sees half a log
-    return ImuLogSummary(path, int(t.size), float(t[-1] - t0), dropped, bool(fell))

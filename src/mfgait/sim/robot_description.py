@@ -231,6 +231,83 @@ def load_robot(robot: str | Path | RobotDescription | None = None) -> RobotDescr
     return _CACHE[key]
 
 
+def _joints(path: Path, data: Any) -> dict[str, str]:
+    """[joints]: gait role -> MJCF joint name (the 12 leg roles required, each joint for one role)."""
+    jt = _T(path, "joints", data)
+    for role in jt.data:
+        if role not in JOINT_NAMES:
+            raise ConfigError(f"{path}: [joints] {role}: unknown gait role (roles: {', '.join(JOINT_NAMES)})")
+    joints = {r: jt.string(r) for r in JOINT_NAMES if r in jt.data}
+    missing = [r for r in LEG_ROLES if r not in joints]
+    if missing:
+        raise ConfigError(f"{path}: [joints] {missing[0]}: missing (all 12 leg roles are required; arm and head "
+                          "roles are optional)")
+    dup = {v for v in joints.values() if list(joints.values()).count(v) > 1}
+    if dup:
+        raise ConfigError(f"{path}: [joints]: joint {sorted(dup)[0]!r} is mapped to more than one role")
+    return joints
+
+
+def _servos(path: Path, data: Any, joints: dict[str, str]) -> tuple[dict[str, ServoClass], dict[str, ServoClass]]:
+    """[servos.CLASS]: the servo classes, and the class of each mapped role (every role driven by one)."""
+    st = _T(path, "servos", data)
+    classes: dict[str, ServoClass] = {}
+    servo_of: dict[str, ServoClass] = {}
+    for cname, cdata in st.data.items():
+        ct = _T(path, f"servos.{cname}", cdata)
+        sc = ServoClass(cname, ct.number("kp_full", positive=True), ct.number("torque_limit", positive=True),
+                        ct.number("damping", nonneg=True), ct.number("armature", nonneg=True),
+                        ct.number("frictionloss", nonneg=True))
+        roles = ct.data.get("joints")
+        if not isinstance(roles, list) or not roles or not all(isinstance(r, str) for r in roles):
+            raise ct.err("joints", roles, "expected a non-empty list of gait roles")
+        for r in roles:
+            if r not in joints:
+                raise ct.err("joints", r, "not a role mapped in [joints]")
+            if r in servo_of:
+                raise ct.err("joints", r, f"already driven by servo class {servo_of[r].name!r}")
+            servo_of[r] = sc
+        ct.finish(("kp_full", "torque_limit", "damping", "armature", "frictionloss", "joints"))
+        classes[cname] = sc
+    unserved = [r for r in joints if r not in servo_of]
+    if unserved:
+        raise ConfigError(f"{path}: [servos]: role {unserved[0]!r} has no servo class (list it in a class's joints)")
+    return classes, servo_of
+
+
+def _halt(path: Path, data: Any) -> HaltPose:
+    """[halt]: the halt pose's fields (efforts in [0, 1])."""
+    halt_t = _T(path, "halt", data)
+    try:
+        halt = HaltPose(**{k: halt_t.number(k) for k in halt_t.data})
+    except TypeError:
+        known = list(HaltPose.__dataclass_fields__)
+        bad = next(k for k in halt_t.data if k not in known)
+        raise ConfigError(f"{path}: [halt] {bad}: unknown halt pose field (known: {', '.join(known)})") from None
+    for k, v in vars(halt).items():
+        if k.startswith("effort_") and not 0.0 <= v <= 1.0:
+            raise halt_t.err(k, v, "an effort must be in [0, 1]")
+    return halt
+
+
+def _gait(path: Path, data: Any, kin: dict[str, Any], halt: HaltPose) -> GaitConfig:
+    """[gait]: overrides of the gait parameters on top of the legs of [kinematics] and the halt pose."""
+    gt = _T(path, "gait", data)
+    if "leg_link_length" in gt.data or "shank_length" in gt.data or "hip_width" in gt.data:
+        raise ConfigError(f"{path}: [gait]: leg dimensions belong in [kinematics], not [gait]")
+    base = GaitConfig(leg_link_length=kin["thigh"],
+                      shank_length=None if kin["shank"] == kin["thigh"] else kin["shank"],
+                      hip_yaw_to_roll=kin["hip_yaw_to_roll"], hip_roll_to_pitch=kin["hip_roll_to_pitch"],
+                      hip_width=kin["hip_width"], halt=halt)
+    try:
+        gait = base.with_overrides(dict(gt.data), source=f"{path}: [gait]")
+    except (TypeError, ValueError) as exc:
+        if isinstance(exc, ConfigError):
+            raise
+        raise ConfigError(f"{path}: [gait]: {exc}") from None
+    return gait
+
+
 def _parse(path: Path) -> RobotDescription:
     try:
         data = tomllib.loads(path.read_text())
@@ -260,18 +337,7 @@ def _parse(path: Path) -> RobotDescription:
     sole_sites = (ft.string("left_sole_site"), ft.string("right_sole_site"))
     ft.finish(("left_sole", "right_sole", "left_sole_site", "right_sole_site"))
 
-    jt = _T(path, "joints", data["joints"])
-    for role in jt.data:
-        if role not in JOINT_NAMES:
-            raise ConfigError(f"{path}: [joints] {role}: unknown gait role (roles: {', '.join(JOINT_NAMES)})")
-    joints = {r: jt.string(r) for r in JOINT_NAMES if r in jt.data}
-    missing = [r for r in LEG_ROLES if r not in joints]
-    if missing:
-        raise ConfigError(f"{path}: [joints] {missing[0]}: missing (all 12 leg roles are required; arm and head "
-                          "roles are optional)")
-    dup = {v for v in joints.values() if list(joints.values()).count(v) > 1}
-    if dup:
-        raise ConfigError(f"{path}: [joints]: joint {sorted(dup)[0]!r} is mapped to more than one role")
+    joints = _joints(path, data["joints"])
 
     kt = _T(path, "kinematics", data["kinematics"])
     kin = {
@@ -284,53 +350,11 @@ def _parse(path: Path) -> RobotDescription:
     }
     kt.finish(tuple(kin))
 
-    st = _T(path, "servos", data["servos"])
-    classes: dict[str, ServoClass] = {}
-    servo_of: dict[str, ServoClass] = {}
-    for cname, cdata in st.data.items():
-        ct = _T(path, f"servos.{cname}", cdata)
-        sc = ServoClass(cname, ct.number("kp_full", positive=True), ct.number("torque_limit", positive=True),
-                        ct.number("damping", nonneg=True), ct.number("armature", nonneg=True),
-                        ct.number("frictionloss", nonneg=True))
-        roles = ct.data.get("joints")
-        if not isinstance(roles, list) or not roles or not all(isinstance(r, str) for r in roles):
-            raise ct.err("joints", roles, "expected a non-empty list of gait roles")
-        for r in roles:
-            if r not in joints:
-                raise ct.err("joints", r, "not a role mapped in [joints]")
-            if r in servo_of:
-                raise ct.err("joints", r, f"already driven by servo class {servo_of[r].name!r}")
-            servo_of[r] = sc
-        ct.finish(("kp_full", "torque_limit", "damping", "armature", "frictionloss", "joints"))
-        classes[cname] = sc
-    unserved = [r for r in joints if r not in servo_of]
-    if unserved:
-        raise ConfigError(f"{path}: [servos]: role {unserved[0]!r} has no servo class (list it in a class's joints)")
+    classes, servo_of = _servos(path, data["servos"], joints)
 
-    halt_t = _T(path, "halt", data.get("halt", {}))
-    try:
-        halt = HaltPose(**{k: halt_t.number(k) for k in halt_t.data})
-    except TypeError:
-        known = list(HaltPose.__dataclass_fields__)
-        bad = next(k for k in halt_t.data if k not in known)
-        raise ConfigError(f"{path}: [halt] {bad}: unknown halt pose field (known: {', '.join(known)})") from None
-    for k, v in vars(halt).items():
-        if k.startswith("effort_") and not 0.0 <= v <= 1.0:
-            raise halt_t.err(k, v, "an effort must be in [0, 1]")
+    halt = _halt(path, data.get("halt", {}))
 
-    gt = _T(path, "gait", data.get("gait", {}))
-    if "leg_link_length" in gt.data or "shank_length" in gt.data or "hip_width" in gt.data:
-        raise ConfigError(f"{path}: [gait]: leg dimensions belong in [kinematics], not [gait]")
-    base = GaitConfig(leg_link_length=kin["thigh"],
-                      shank_length=None if kin["shank"] == kin["thigh"] else kin["shank"],
-                      hip_yaw_to_roll=kin["hip_yaw_to_roll"], hip_roll_to_pitch=kin["hip_roll_to_pitch"],
-                      hip_width=kin["hip_width"], halt=halt)
-    try:
-        gait = base.with_overrides(dict(gt.data), source=f"{path}: [gait]")
-    except (TypeError, ValueError) as exc:
-        if isinstance(exc, ConfigError):
-            raise
-        raise ConfigError(f"{path}: [gait]: {exc}") from None
+    gait = _gait(path, data.get("gait", {}), kin, halt)
 
     et = _T(path, "expected", data.get("expected", {}))
     names = list(ExpectedAngles.__dataclass_fields__)

@@ -161,7 +161,12 @@ class SimRunner:
     # ------------------------------------------------------------------------------------------ one trial
     def run(self, gains: dict[str, float] | GainMatrix | None = None, seed: int = 0,
             trial: TrialConfig | None = None, recorder: Any = None, log_joints: bool = True) -> TrialResult:
-        """Run one trial; ``recorder`` (optional) gets ``recorder.frame(model, data)`` at its own rate."""
+        """Run one trial; ``recorder`` (optional) gets ``recorder.frame(model, data)`` at its own rate.
+
+        Kept in one piece: the reset, the 100 Hz control loop and the summary share some twenty local
+        variables (model, data, the engine, the sensing and disturbance state, the log buffers) that the loop
+        reads at every tick; passing them between functions would cost time on the simulator's hot path and
+        hide the order of one tick (sense, feedback, gait, actuate, step physics, check the fall)."""
         trial = trial or TrialConfig()
         trial.validate()
         gm = gains_matrix(gains)

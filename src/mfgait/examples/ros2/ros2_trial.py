@@ -163,6 +163,11 @@ def write_log(path: str | Path, samples: list[tuple[int, float, float, float, fl
 
 # ---------------------------------------------------------------------------- the ROS 2 part
 def run_trial(args: argparse.Namespace, request: dict, expected: dict[str, float]) -> int:
+    """One trial on the robot: set the gains, record the IMU (and the gait phase), walk in place then forward,
+    stop the walk whatever happened, write the log; the exit status says whether the robot fell.
+
+    Kept in one piece: this example is read top to bottom as the trial's sequence, and its ROS 2 callbacks
+    share the trial's state (the samples, the fall flag) as closures."""
     import rclpy
     from geometry_msgs.msg import Twist
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
@@ -220,8 +225,8 @@ def run_trial(args: argparse.Namespace, request: dict, expected: dict[str, float
             raise TrialError(f"{args.walk_service} refused to start walking")
         proto = request["protocol"]
         t_start = time.monotonic()
-        t_fwd = t_start + float(proto.get("walk_in_place", 3.0))
-        t_end = t_fwd + float(proto.get("walk_forward", 10.0))
+        t_fwd = t_start + float(proto["walk_in_place"])  # mfgait always sends both durations
+        t_end = t_fwd + float(proto["walk_forward"])
         state["last_imu"] = t_start
         next_cmd = t_start
         while not state["fell"]:
