@@ -164,11 +164,11 @@ def _evaluated_point(args: argparse.Namespace, params: dict[str, float]
             if rec is None or rec.get("x") is None:
                 from mfgait.experiment.learner import no_recommendation_reason
 
-            now = data.extra.get("recommendation_now")
-            why = no_recommendation_reason(now if isinstance(now, dict) else None, len(data.complete()),
-                                           data.method)
-            raise ConfigError(f"{args.study}: the study has no recommendation: {why}. Evaluate chosen gains "
-                              "with --params NAME=VALUE ...")
+                now = data.extra.get("recommendation_now")
+                why = no_recommendation_reason(now if isinstance(now, dict) else None, len(data.complete()),
+                                               data.method)
+                raise ConfigError(f"{args.study}: the study has no recommendation: {why}. Evaluate chosen gains "
+                                  "with --params NAME=VALUE ...")
             params = {n: float(v) for n, v in zip(data.param_names, rec["x"], strict=True)}
             names = data.param_names
             source = f"recommendation of study {args.study}"
