@@ -23,10 +23,11 @@ from typing import Any
 
 import numpy as np
 
-from mfgait.bo import cost_transform
+from mfgait.bo import cost_transform, fall_budget
 from mfgait.bo.acq_opt import maximize, sobol_points
 from mfgait.bo.entropy_search import EntropySearch, incumbent_value, log_expected_improvement
-from mfgait.bo.fall_model import FallData, FallSpec, fit_fall_model
+from mfgait.bo.fall_budget import BudgetState
+from mfgait.bo.fall_model import FallData, FallGP, FallSpec, fit_fall_model
 from mfgait.bo.fantasy import kriging_believer
 from mfgait.bo.gp import MultiFidelityGP
 from mfgait.bo.random_search import random_search_step
@@ -35,6 +36,8 @@ from mfgait.bo.spec import ModelSpec
 from mfgait.errors import ConfigError
 
 SOURCES = ("sim", "real")
+REPEAT_RADIUS = 0.05  # box widths: a real trial this close to an earlier one repeats it (the issue's measure)
+N_EXPANDERS = 6  # candidate expanders tried per real proposal (each refits the fall classifier once)
 
 
 @dataclass
@@ -111,6 +114,7 @@ class Models:
                                for dp, c, b in zip(pb.pending[1], cost["median"], believed, strict=True)]
             self.gp = self.spec.build_gp(pb.bounds).fit(Xf, df, zf)
         self.safety: NoSafety = NoSafety()
+        self.budget = None
         self.fall_info: dict[str, Any] = {}
         if pb.falls is not None:
             fspec = FallSpec.from_options(opts)
@@ -119,7 +123,16 @@ class Models:
             fgp = fit_fall_model(pb.falls, ls, fspec, widths)
             probe = pb.falls.probe
             pgp = fit_fall_model(probe, ls, fspec, widths) if probe is not None and len(probe) else None
-            self.safety = Safety(fgp, p_fall_real=_prob(opts, "p_fall_real", 0.05),
+            budget = opts.get("fall_budget")
+            self.budget: BudgetState | None = None
+            p_real = _prob(opts, "p_fall_real", 0.05)
+            # the fall budget's even share, below the optional per-trial cap (a bare number, as the study stores
+            # it, is the study's setting: the recommendation and the views need no state)
+            if isinstance(budget, dict) and "state" in budget:
+                self.budget = BudgetState.from_dict(budget["state"])
+                self.budget_cap = None if opts.get("p_fall_real") is None else p_real
+                p_real = min(self.budget.share, p_real if self.budget_cap is not None else 1.0)
+            self.safety = Safety(fgp, p_fall_real=max(p_real, 1e-12),
                                  p_safe=_prob(opts, "p_safe", 0.5),
                                  p_fall_recommend=_prob(opts, "p_fall_recommend", 0.05),
                                  probe_gp=pgp, p_probe_fall=_prob(opts, "p_probe_fall", 0.1))
@@ -287,6 +300,97 @@ class ModelMethod(Method):
         return out
 
 
+    def _budget_limit(self, models: Models, es: EntropySearch, cand: np.ndarray, info: dict) -> None:
+        """With a fall budget: the per-point risk limit rho(x) of :func:`mfgait.bo.fall_budget.risk_limit`,
+        what each real trial would teach being dH_real(x), set on the safety object; its state in info."""
+        st = models.budget
+        if st is None or not models.safety.active:
+            return
+        safety = models.safety
+        ref = fall_budget.reference(st, es.dH(cand, 1.0), safety.p_fall(cand))
+        cap = models.budget_cap
+
+        def limit(P: np.ndarray) -> np.ndarray:
+            return fall_budget.risk_limit(st, es.dH(P, 1.0), ref, cap)
+
+        safety.limit = limit
+        info["fall_budget"] = {**st.to_dict(), "info_ref": ref, "cap": cap}
+
+    def _teach(self, pb: Problem, models: Models, es: EntropySearch, cand: np.ndarray, best: dict, x: np.ndarray,
+               info: dict) -> np.ndarray:
+        """Where a real trial teaches most (``info["real_why"]`` says why it is where it is).
+
+        1. Of the source rule's point and the argmax of dH_real over the real-allowed candidates, the one with
+           the larger dH_real (what it teaches about the safe optimum, 4.18).
+        2. If that point repeats a real trial (within ``REPEAT_RADIUS`` box widths of one), a SafeOpt expander
+           (Berkenkamp, Krause and Schoellig, "Bayesian optimization with safety constraints", Machine Learning
+           2021, Sec. 3.1) replaces it: a real-allowed candidate away from the real trials such that, if the
+           robot walks there, the most candidates join the real-allowed set (the fall classifier refitted with
+           that fall-free trial; the ``N_EXPANDERS`` candidates of largest dH_real are tried). A repeat stays
+           only when no such trial grows the set: then it is the most informative real trial the model knows.
+        """
+        safety = models.safety
+        width = pb.bounds[:, 1] - pb.bounds[:, 0]
+        options = [x]
+        if "real" in best and best["real"][0] is not x:
+            options.append(best["real"][0])
+        options = [o for o in options if bool(safety.real_allowed(o[None])[0])] or options[:1]
+        gains = [float(es.dH(o[None], 1.0)[0]) for o in options]
+        j = int(np.argmax(gains))
+        x = options[j]
+        if len(options) == 1:
+            why = ("argmax of dH_real over the real-allowed set" if "real" in best and x is best["real"][0]
+                   else "the source rule's point x_t")
+        else:
+            why = ("the source rule's point x_t (dH_real not below the real argmax's)" if j == 0 else
+                   "argmax of dH_real over the real-allowed set (more informative than the source rule's x_t)")
+        F = pb.falls
+        Xr = F.X[F.delta == 1] if F is not None else pb.X[pb.delta == 1]
+        d_near = float(np.min(np.sqrt((((Xr - x) / width) ** 2).sum(1)))) if len(Xr) else np.inf
+        rec: dict[str, Any] = {"dH_real": gains[j], "nearest_real": None if not np.isfinite(d_near) else d_near}
+        if d_near < REPEAT_RADIUS and F is not None:
+            exp = self._expander(pb, models, es, cand, Xr, width)
+            if exp is not None:
+                x, grown, g = exp
+                why = (f"expander: a real trial within {REPEAT_RADIUS:g} box widths of an earlier one would repeat "
+                       f"it; if the robot walks here, {grown} of {cand.shape[0]} candidates join the real-allowed "
+                       "set")
+                rec.update(dH_real=g, expander_grows=grown, nearest_real=float(np.min(np.sqrt(
+                    (((Xr - x) / width) ** 2).sum(1)))))
+            else:
+                why = (f"repeat (within {d_near:.3f} box widths of a real trial): the most informative real trial; "
+                       "no real trial elsewhere would grow the real-allowed set")
+        info["real_why"] = why
+        info["real_teach"] = rec
+        return x
+
+    def _expander(self, pb: Problem, models: Models, es: EntropySearch, cand: np.ndarray, Xr: np.ndarray,
+                  width: np.ndarray) -> tuple[np.ndarray, int, float] | None:
+        """The SafeOpt expander of :meth:`_teach`: (point, candidates it adds, its dH_real), or None."""
+        safety = models.safety
+        fgp: FallGP = safety.fall_gp
+        F = pb.falls
+        now = safety.real_allowed(cand)
+        far = np.sqrt((((cand[:, None, :] - Xr[None, :, :]) / width) ** 2).sum(-1)).min(1) >= REPEAT_RADIUS
+        idx = np.flatnonzero(now & far)
+        if idx.size == 0:
+            return None
+        g = es.dH(cand[idx], 1.0)
+        idx = idx[np.argsort(-g, kind="stable")[:N_EXPANDERS]]
+        limit = safety.real_limit(cand)
+        ls = fgp.kernel.kernel_sim.lengthscales
+        best: tuple[np.ndarray, int, float] | None = None
+        for i in idx:
+            xi = cand[i]
+            data = FallData(np.vstack([F.X, xi]), np.r_[F.delta, 1], np.r_[F.k, 0], np.r_[F.n, 1])
+            f0 = np.r_[fgp.f, fgp.prior_mean(np.ones(1))] if len(F) else None
+            g2 = FallGP(fgp.spec, ls).fit(data, f0=f0)
+            grown = int(np.sum((g2.p_fall(cand, 1.0) <= limit) & ~now))
+            if grown > 0 and (best is None or grown > best[1]):
+                best = (xi.copy(), grown, float(es.dH(xi[None], 1.0)[0]))
+        return best
+
+
 class ExpectedImprovement(ModelMethod):
     """EI of the real source (minimization), on the cost GP's units."""
 
@@ -335,6 +439,7 @@ class EntropySearchReal(ModelMethod):
         sources, u = self._sources(pb)
         models, info = self._start(pb)
         es, cand = self._entropy_search(pb, models, info)
+        self._budget_limit(models, es, cand, info)
         t3 = time.perf_counter()
         best: dict[str, tuple[np.ndarray, float, float]] = {}
         opt_info: dict[str, Any] = {}
@@ -366,6 +471,8 @@ class EntropySearchReal(ModelMethod):
         chosen = max(best, key=lambda s: best[s][1])  # ties -> the first listed (sim before real)
         x = best[chosen][0]
         x, chosen, reason = self._apply_source_rule(pb, models, u, best, x, chosen, reason, info)
+        if chosen == "real" and safety.active and pb.options.get("real_teach", False):
+            x = self._teach(pb, models, es, cand, best, x, info)
         info.update(
             acq={s: (_float(best[s][1]) if s in best else None) for s in SOURCES},
             dH={s: (_float(best[s][2]) if s in best else None) for s in SOURCES},

@@ -40,6 +40,8 @@ robustness has to be earned by probes that walked nearby), representers ``P_prob
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from mfgait.bo.entropy_search import sample_representers
@@ -92,6 +94,9 @@ class Safety(NoSafety):
         self.p_safe = float(p_safe)
         self.p_fall_recommend = float(p_fall_recommend)
         self.p_probe_fall = float(p_probe_fall)
+        # a per-point risk limit for real queries (the fall budget's rho(x), mfgait.bo.fall_budget) replacing
+        # the scalar p_fall_real; set by the method once it knows what each trial would teach
+        self.limit: Callable[[np.ndarray], np.ndarray] | None = None
 
     def p_fall(self, P: np.ndarray) -> np.ndarray:
         """Predicted real fall probability at each row of P."""
@@ -106,8 +111,14 @@ class Safety(NoSafety):
         pp = self.p_probe(P)
         return np.ones(np.atleast_2d(P).shape[0], dtype=bool) if pp is None else pp <= threshold
 
+    def real_limit(self, P: np.ndarray) -> np.ndarray:
+        """The largest P_real(fall) a real query may have at each row of P: ``p_fall_real``, or the fall
+        budget's per-point limit when set."""
+        P = np.atleast_2d(P)
+        return np.full(P.shape[0], self.p_fall_real) if self.limit is None else self.limit(P)
+
     def real_allowed(self, P: np.ndarray) -> np.ndarray:
-        return (self.p_fall(P) <= self.p_fall_real) & self._robust(P, self.p_probe_fall)
+        return (self.p_fall(P) <= self.real_limit(P)) & self._robust(P, self.p_probe_fall)
 
     def recommend_allowed(self, P: np.ndarray) -> np.ndarray:
         return (self.p_fall(P) <= self.p_fall_recommend) & self._robust(P, self.p_probe_fall)

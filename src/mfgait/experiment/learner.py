@@ -28,6 +28,7 @@ from mfgait.experiment.config import ExperimentConfig
 from mfgait.experiment.sim_eval import PROBE_STREAM, REAL_STREAM, SIM_STREAM, SimBatch, trial_seed
 from mfgait.experiment.study_setup import SimAsReal, protocol
 from mfgait.robot.base import RealBackend, RealRequest, RealResult, TrialFailed
+from mfgait.robot.operator import budget_text
 from mfgait.study import Study, Trial
 
 MAX_CONSECUTIVE_FAILURES = 3
@@ -200,6 +201,8 @@ class Learner:
             if "sim" in self.study.sources else None,
             p_fall=trial.info.get("p_fall"),
             fall_check=None if (cal := real_fall_calibration(self.study)) is None else cal.to_dict(),
+            fall_budget=trial.info.get("fall_budget") and {k: v for k, v in trial.info["fall_budget"].items()
+                                                          if k not in ("info_ref", "cap")},
             penalty=costing.penalty(self.cfg, trial.params),
             n_real_done=self.n_real(),
             max_real=self.study.stop.max_real,
@@ -293,7 +296,11 @@ class Learner:
         else:
             self.say(f"  stop: eps_kld={st.eps_kld} after {st.min_iter} it, max_iter={st.max_iter}, "
                      f"max_real={st.max_real}, max_cost={st.max_cost}")
-        if s.method != "random" and s.fall_mode == "constraint":
+        if s.method != "random" and s.fall_mode == "constraint" and (fb := s.fall_budget()) is not None:
+            self.say(f"  falls: a learned constraint with a fall budget of {fb.budget:g} expected real falls over the "
+                     f"study ({fb.spent:.2f} spent; per real trial at most P(fall) "
+                     f"{s.options.get('p_fall_real', 0.05):g}); cost model: {s.options.get('transform', 'identity')}")
+        elif s.method != "random" and s.fall_mode == "constraint":
             self.say(f"  falls: a learned constraint (real trials only where P(fall) <= "
                      f"{s.options.get('p_fall_real', 0.05):g}); cost model: {s.options.get('transform', 'identity')}")
         elif s.method != "random":
@@ -366,6 +373,9 @@ class Learner:
             rtxt += f"  P(fall) {float(pf):.3f}"
             if rec.get("p_fall") is not None:
                 rtxt += f" (rec {float(rec['p_fall']):.3f})"
+        fb = t.info.get("fall_budget")
+        if fb and t.source == "real":  # the budget as it stood before this real trial
+            rtxt += f"  budget {fb['spent']:.2f}/{fb['budget']:g} spent, {fb['remaining']:.2f} left"
         ask = t.info.get("seconds_propose")
         timing = f"{seconds:.1f} s" + (f", ask {ask:.1f} s" if isinstance(ask, int | float) else "")
         self.say(f"{t.number:3d}  {t.source:<6}  {params:<30}  {cost}  {kld:<15} {real:>5}  {rtxt}"
@@ -414,6 +424,9 @@ class Learner:
             self.say(f"  real falls against the fall model: {cal.observed} observed, {cal.expected:.2f} expected "
                      f"over {cal.n} proposed real trials (P(>= {cal.observed}) = {cal.p_value:.3g})"
                      + ("; the model under-predicts this robot's falls" if cal.under_predicts else ""))
+        fb = self.study.fall_budget()
+        if fb is not None:
+            self.say("  " + budget_text(fb.to_dict()))
         names = self.study.param_names
         rec = sm.recommendation
         if rec and rec.get("x") is not None:

@@ -96,8 +96,11 @@ def study_options(cfg: ExperimentConfig, method: str) -> dict[str, Any]:
         opts.update(p_fall_real=cfg.safety.p_fall_real, p_fall_recommend=cfg.safety.p_fall_recommend)
         if cfg.sim.probes:
             opts["p_probe_fall"] = cfg.safety.p_probe_fall
-        if cfg.safety.fit_fall_model:  # only when set: a study without it keeps the options it always had
-            opts["fall_model"] = {"fit": True}
+        fm = {k: True for k, on in (("fit", cfg.safety.fit_fall_model), ("fit_err", cfg.safety.fit_fall_error)) if on}
+        if fm:  # only when set: a study without them keeps the options it always had
+            opts["fall_model"] = fm
+        if cfg.safety.fall_budget is not None:  # the budget, and real trials placed where they teach
+            opts.update(fall_budget=cfg.safety.fall_budget, real_teach=True)
     if method == "random":
         opts["rho"] = 0.125
     return opts

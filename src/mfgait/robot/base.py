@@ -33,6 +33,7 @@ class RealRequest:
     title: str | None = None  # shown instead of "real experiment #N" (e.g. by calibrate)
     p_fall: float | None = None  # the fall model's predicted real fall probability here (None: no fall model)
     fall_check: dict | None = None  # the real falls so far against the fall model (bo.fall_calibration), or None
+    fall_budget: dict | None = None  # the study's fall budget before this trial (bo.fall_budget.BudgetState), or None
     # the disturbance to apply in this trial (mfgait.sim.disturbance_classes.Disturbance.to_dict(): name, seed,
     # instruction for the operator, world overrides of its simulated twin), or None: undisturbed
     disturbance: dict | None = None

@@ -188,6 +188,7 @@ class OperatorConsole:
                 "n_real_done": request.n_real_done, "max_real": request.max_real, "protocol": request.protocol,
                 "title": request.title, "p_fall": getattr(request, "p_fall", None),
                 "fall_check": getattr(request, "fall_check", None),
+                "fall_budget": getattr(request, "fall_budget", None),
                 "clips": self._clips(request),
                 "disturbance": getattr(request, "disturbance", None),
             }
@@ -304,6 +305,9 @@ class OperatorConsole:
             if fc.get("under_predicts"):
                 self._say(f"  WARNING: that many falls had a probability of {fc['p_value']:.3g} under the fall model: "
                           "it under-predicts where this robot falls")
+        fb = getattr(r, "fall_budget", None)
+        if fb:
+            self._say("  " + budget_text(fb))
         self._say(f"  simulated cost there: {_fmt_pred(r.predicted_sim)}")
         if r.protocol:
             self._say("  protocol: " + ", ".join(f"{k} {v:g} s" for k, v in r.protocol.items()))
@@ -431,6 +435,17 @@ def _parse_number(text: str) -> float | None:
         return float(text)
     except ValueError:
         return None
+
+
+def budget_text(fb: dict) -> str:
+    """The fall budget before a real trial, in words (``fb``: :meth:`mfgait.bo.fall_budget.BudgetState.to_dict`)."""
+    txt = (f"fall budget: {fb['spent']:.2f} of {fb['budget']:g} expected falls spent, {fb['remaining']:.2f} left "
+           f"for {fb['left']} real trials")
+    if fb.get("surprise"):
+        txt += f" (of it {fb['surprise']:.2f} for falls the model did not predict)"
+    if fb.get("exhausted"):
+        txt += f"; spent: real trials only where P(fall) <= {fb['p_certain']:.4f}"
+    return txt
 
 
 def _fmt_pred(pred: tuple[float, float] | None) -> str:

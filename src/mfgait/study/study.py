@@ -39,6 +39,8 @@ from typing import Any
 import numpy as np
 
 from mfgait.bo import METHODS, SOURCES, FallData, ModelSpec, StopRule, kld_filter_update, propose, recommend
+from mfgait.bo.fall_budget import BudgetState
+from mfgait.bo.fall_budget import state as fall_budget_state
 from mfgait.bo.kernels import make_kernel
 from mfgait.errors import StorageError, TrialStateError
 from mfgait.jsonsafe import to_jsonable as _jsonable
@@ -380,6 +382,24 @@ class Study:
                          probe)
         return X, delta, y, falls
 
+    def fall_budget(self, done: list[Trial] | None = None) -> BudgetState | None:
+        """The fall budget's state (:mod:`mfgait.bo.fall_budget`) after the complete trials ``done`` (default:
+        all), or None when the study has no budget (option ``fall_budget``; the fall constraint only).
+
+        Spent: the stored ``p_fall`` of the real trials proposed under the fall constraint, plus the falls'
+        surprise; real trials left: ``max_real`` of the stop rule minus the real trials made (without
+        ``max_real``: the budget's default horizon)."""
+        b = self.options.get("fall_budget")
+        if b is None or self.options.get("falls") != "constraint":
+            return None
+        done = self.complete_trials() if done is None else done
+        real = [t for t in done if t.source == "real" and t.info.get("p_fall") is not None]
+        n_real = sum(1 for t in done if t.source == "real")
+        horizon = self.stop.max_real
+        left = None if horizon is None else max(0, int(horizon) - n_real)
+        return fall_budget_state(float(b), [float(t.info["p_fall"]) for t in real],
+                                 [bool(t.user_attrs.get("fell")) for t in real], left, horizon)
+
     def best_real(self, done: list[Trial] | None = None) -> Trial | None:
         """The complete real trial with the lowest cost (the first one on ties) among those in which the robot
         did not fall (:attr:`Trial.fell`), or ``None``. A fall is never the best observed trial, whatever value
@@ -564,6 +584,9 @@ class Study:
         opts = dict(self.options)
         if only_sources is not None:
             opts["sources"] = list(only_sources)
+        budget = self.fall_budget(done) if falls is not None else None
+        if budget is not None:  # the method sees the budget's state (bo.fall_budget), not the bare number
+            opts["fall_budget"] = {"state": budget.to_dict()}
         extra: dict[str, Any] = {"falls": falls} if falls is not None else {}
         if pend:  # the kriging believer in the proposal's own cost GP (bo.fantasy); fall data unchanged
             extra["pending"] = (np.array([t.x for t in pend], dtype=float).reshape(-1, d),

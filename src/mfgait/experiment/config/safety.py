@@ -19,6 +19,9 @@ class SafetyConfig:
     p_fall_recommend: float = 0.05
     p_probe_fall: float = 0.1
     fit_fall_model: bool = False  # type-II MAP fit of the fall classifier's lengthscales (mfgait.bo.fall_fit)
+    # expected real falls over the whole study (mfgait.bo.fall_budget); None: the per-trial gate p_fall_real alone
+    fall_budget: float | None = None
+    fit_fall_error: bool = False  # fit the fall classifier's sim-to-real error latent (mfgait.bo.fall_error_fit)
 
 
 def parse_safety(data: Any, path: Path) -> SafetyConfig:
@@ -27,7 +30,9 @@ def parse_safety(data: Any, path: Path) -> SafetyConfig:
     safety = SafetyConfig(p_fall_real=sf.number("p_fall_real", d.p_fall_real, positive=True),
                           p_fall_recommend=sf.number("p_fall_recommend", d.p_fall_recommend, positive=True),
                           p_probe_fall=sf.number("p_probe_fall", d.p_probe_fall, positive=True),
-                          fit_fall_model=sf.boolean("fit_fall_model", d.fit_fall_model))
+                          fit_fall_model=sf.boolean("fit_fall_model", d.fit_fall_model),
+                          fall_budget=sf.number("fall_budget", d.fall_budget, positive=True, allow_none=True),
+                          fit_fall_error=sf.boolean("fit_fall_error", d.fit_fall_error))
     for key in ("p_fall_real", "p_fall_recommend", "p_probe_fall"):
         if getattr(safety, key) > 1.0:
             raise sf.error(key, getattr(safety, key), "a probability must be in (0, 1]")
