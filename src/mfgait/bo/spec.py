@@ -39,8 +39,8 @@ class ModelSpec:
     std_err: float = 8.0
     mean_sim: float = 0.0
     mean_err: float = 0.0
-    noise_sim: float = 0.1
-    noise_real: float = 1.0
+    noise_sim: float = 0.1298  # the thesis's sigma_sim and sigma_eps (Sec. 5.2, with (5.13)'s s_sim = 6, s_eps = 8)
+    noise_real: float = 5.3515
     fit: bool = True
     prior: str = "data"
     fit_start: dict | None = None
