@@ -37,12 +37,12 @@ from mfgait.experiment.config.protocol import ProtocolConfig
 from mfgait.experiment.config.real import BACKENDS, RealConfig
 from mfgait.experiment.config.robots import check_world_robots, set_robot
 from mfgait.experiment.config.safety import SafetyConfig
-from mfgait.experiment.config.sim import DEFAULT_PROBE, EXECUTORS, SimConfig
+from mfgait.experiment.config.sim import AVERAGES, DEFAULT_PROBE, EXECUTORS, SimConfig
 from mfgait.experiment.config.sources import SOURCE_RULES, SourcesConfig
 from mfgait.experiment.config.stop import KLD_FILTERS, StopConfig
 
 __all__ = [
-    "BACKENDS", "CALIBRATION_KEYS", "CONFIG_METHODS", "DEFAULT_PROBE", "EXECUTORS", "FALL_MODES", "KERNELS",
+    "AVERAGES", "BACKENDS", "CALIBRATION_KEYS", "CONFIG_METHODS", "DEFAULT_PROBE", "EXECUTORS", "FALL_MODES", "KERNELS",
     "KLD_FILTERS", "MODEL_PRIORS", "PLANES", "PSI_J_RATIO", "SECTIONS", "SOURCE_RULES", "S_RATIO",
     "THESIS_DEFAULT_COST", "TRANSFORMS",
     "CalibrateConfig", "CostConfig", "ExperimentConfig", "ExperimentSection", "ModelConfig", "Parameter",
