@@ -28,7 +28,9 @@ from typing import Any
 
 from mfgait import interrupts
 from mfgait.errors import BackendError, ConfigError
-from mfgait.experiment.config import EXECUTORS
+
+#: where simulated trials run: "process" (a local pool) or "dask" (the [dask] extra); the config's [sim] executor
+EXECUTORS = ("process", "dask")
 
 DASK_CONNECT_TIMEOUT = "20s"
 

@@ -11,8 +11,8 @@ from typing import Any
 from mfgait.cost.aggregate import AVERAGES
 from mfgait.experiment.config.table import Table
 from mfgait.experiment.config.worlds import sensing_and_protocol, world_table
+from mfgait.experiment.executors import EXECUTORS
 
-EXECUTORS = ("process", "dask")
 SCHEDULER_RE = re.compile(r"^(local|(tcp|tls|ws|wss|ucx|inproc)://\S+)$")
 
 #: The default robustness probe ([sim.probe]): two random pushes on the trunk, each 5-8 N for 0.1-0.2 s from any
