@@ -82,7 +82,7 @@ def test_ask_fits_the_fall_model_once_and_stores_the_from_scratch_records(tmp_pa
         X, delta, y, falls = st.model_data()
         assert falls is not None and falls.k.sum() > 0 and len(y) < len(falls)  # fallen trials left the cost data
         spec = st.model_for_fit()
-        number = st._next_number()
+        number = len(st.trials)
         before = calls[0]
         t = st.ask()
         assert calls[0] - before == 1, "ask() fitted the fall classifier more than once"
@@ -109,7 +109,7 @@ def test_recommendation_with_pending_trials_uses_the_complete_data_only(tmp_path
     st = _study(tmp_path, FIXED, seed=5)
     first = st.ask()  # pending from here on
     X, delta, y, falls = st.model_data()
-    number = st._next_number()
+    number = len(st.trials)
     calls = _count_fall_fits(monkeypatch)
     t = st.ask(new=True, fantasize_pending=True)
     assert calls[0] == 1
@@ -124,7 +124,7 @@ def test_recommendation_with_pending_trials_uses_the_complete_data_only(tmp_path
 def test_real_only_methods_reuse_their_models_too(tmp_path, monkeypatch, method) -> None:
     st = _study(tmp_path, FIXED, seed=4, method=method)
     X, delta, y, falls = st.model_data()
-    number = st._next_number()
+    number = len(st.trials)
     calls = _count_fall_fits(monkeypatch)
     t = st.ask()
     assert calls[0] == 1 and t.source == "real"

@@ -56,7 +56,7 @@ def db(tmp_path):
         s.tell(t, bowl(p) + (0.1 if src == "real" else 0.0), user_attrs=attrs)
     s.fail(s.ask({"x": 0.5, "y": 0.5}, "sim"), "simulation: crashed")
     t = s.ask({"x": 0.2, "y": 1.0}, "real")
-    s.operator_publish(t, "proposed", {"params": t.params, "penalty": 0.5, "j_max": 9.0,
+    s.channel.publish(t, "proposed", {"params": t.params, "penalty": 0.5, "j_max": 9.0,
                                        "predicted_real": [1.0, 0.5], "predicted_sim": [0.9, 0.2]})
     s.close()
     return path
@@ -171,18 +171,18 @@ def test_operator_answers_are_validated_by_the_study(client, db):
     ok = post({"number": 6, "action": "approve", "params": {"x": 0.5, "y": 1.5}})
     assert ok.status_code == 200 and ok.json()["stored"]["params"] == {"x": 0.5, "y": 1.5}
     with Study.load(db) as s:
-        s.operator_publish(6, "triggered", {"params": {"x": 0.5, "y": 1.5}})
+        s.channel.publish(6, "triggered", {"params": {"x": 0.5, "y": 1.5}})
     assert post({"number": 6, "action": "cost", "cost": -2}).status_code == 400
     assert client.post("/api/operator", content=b'{"number": 6, "action": "cost", "cost": NaN}',
                        headers={"content-type": "application/json"}).status_code == 400
     assert post({"number": 6, "action": "cost", "cost": 2.5}).status_code == 200
     with Study.load(db) as s:
-        assert [a["action"] for a in s.operator_answers(6)] == ["approve", "cost"]
+        assert [a["action"] for a in s.channel.answers(6)] == ["approve", "cost"]
 
 
 def test_log_upload_is_costed_like_the_console(client, db, tmp_path):
     with Study.load(db) as s:
-        s.operator_publish(6, "triggered", {})
+        s.channel.publish(6, "triggered", {})
     from mfgait.robot.logcost import cost_of_log_file
 
     n = 400
@@ -211,7 +211,7 @@ def test_log_upload_is_costed_like_the_console(client, db, tmp_path):
     saved = logs / os.path.basename(body["path"])
     assert saved.read_bytes() == log.read_bytes() and " " not in saved.name
     with Study.load(db) as s:
-        assert s.operator_answers(6)[-1] == {**s.operator_answers(6)[-1], "action": "log", "path": str(saved)}
+        assert s.channel.answers(6)[-1] == {**s.channel.answers(6)[-1], "action": "log", "path": str(saved)}
     # a path on the learn machine, as typed at the console, is checked the same way
     assert client.post("/api/operator", json={"number": 6, "action": "log", "path": str(bad)}).status_code == 400
     r = client.post("/api/operator", json={"number": 6, "action": "log", "path": str(log)})
@@ -309,7 +309,7 @@ def test_token_is_required_when_set(db):
         c.cookies.set("mfgait_token", "wrong-token")
         assert c.get("/api/study").status_code == 401
     with Study.load(db) as s:
-        assert s.operator_answers(6) == []
+        assert s.channel.answers(6) == []
 
 
 def test_non_loopback_bind_needs_a_token(monkeypatch, db):

@@ -42,13 +42,14 @@ def run_in_thread(console, req, path):
     box = {}
 
     def target():
-        console.channel = Study.load(path)
+        own = Study.load(path)
+        console.channel = own.channel
         try:
             box["result"] = console.run(req)
         except BaseException as exc:  # noqa: BLE001
             box["error"] = exc
         finally:
-            console.channel.close()
+            own.close()
 
     th = threading.Thread(target=target, daemon=True)
     th.start()
@@ -69,7 +70,7 @@ def wait_phase(path, number, phase, timeout=20.0):
 def test_dashboard_approves_with_an_edit_and_gives_the_cost(study):
     t = study.ask({"FootAngleY.P": 0.25, "FootAngleY.D": 0.125}, "real")
     out = io.StringIO()
-    c = OperatorConsole(BlockingInput(), out, log_coster=integral_coster, j_max=lambda: 40.0, channel=study,
+    c = OperatorConsole(BlockingInput(), out, log_coster=integral_coster, j_max=lambda: 40.0, channel=study.channel,
                         penalty_of=lambda p: 10 * p["FootAngleY.P"], poll_interval=0.02)
     req = request(number=t.number)
     req.fall_check = {"n": 4, "observed": 1, "expected": 0.12, "p_value": 0.11, "under_predicts": False}
@@ -77,11 +78,11 @@ def test_dashboard_approves_with_an_edit_and_gives_the_cost(study):
     ch = wait_phase(study.path, t.number, "proposed")
     assert ch["request"]["penalty"] == 0.5 and ch["request"]["j_max"] == 40.0
     assert ch["request"]["fall_check"] == req.fall_check  # shown by the dashboard's operator panel
-    study.operator_answer(t, {"action": "approve", "params": {"FootAngleY.P": 0.75, "FootAngleY.D": 0.5}})
+    study.channel.answer(t, {"action": "approve", "params": {"FootAngleY.P": 0.75, "FootAngleY.D": 0.5}})
     ch = wait_phase(study.path, t.number, "triggered")
     assert ch["request"]["params"] == {"FootAngleY.P": 0.75, "FootAngleY.D": 0.5}
     assert ch["request"]["penalty"] == 7.5  # the penalty of the edited gains
-    study.operator_answer(t, {"action": "cost", "cost": 3.25})
+    study.channel.answer(t, {"action": "cost", "cost": 3.25})
     th.join(20)
     res = box["result"]
     assert (res.kind, res.cost, res.params) == ("cost", 3.25, {"FootAngleY.P": 0.75, "FootAngleY.D": 0.5})
@@ -94,7 +95,7 @@ def test_dashboard_approves_with_an_edit_and_gives_the_cost(study):
 def test_the_console_still_answers_and_the_page_follows(study):
     t = study.ask({"FootAngleY.P": 0.25, "FootAngleY.D": 0.125}, "real")
     c = OperatorConsole(io.StringIO("\n12.75\n\n"), io.StringIO(), log_coster=integral_coster, j_max=lambda: 40.0,
-                        channel=study, poll_interval=0.02)
+                        channel=study.channel, poll_interval=0.02)
     res = c.run(request(number=t.number))
     assert (res.kind, res.cost, res.params) == ("cost", 12.75, None)
     ch = study.trial(t.number).user_attrs["operator"]
@@ -110,7 +111,7 @@ def test_a_closed_console_waits_for_the_dashboard_which_can_abort(study):
     wait_phase(study.path, t.number, "proposed")
     time.sleep(0.3)
     assert th.is_alive()  # end of input is not an abort while the dashboard can answer
-    study.operator_answer(t, {"action": "abort"})
+    study.channel.answer(t, {"action": "abort"})
     th.join(20)
     assert isinstance(box["error"], AbortRequested) and "dashboard" in str(box["error"])
     assert "console input closed" in out.getvalue()
@@ -124,14 +125,14 @@ def test_a_dashboard_log_is_costed_by_the_backend_and_a_bad_one_is_refused(study
     c = OperatorConsole(BlockingInput(), io.StringIO(), log_coster=integral_coster, poll_interval=0.02)
     th, box = run_in_thread(c, request(number=t.number), study.path)
     wait_phase(study.path, t.number, "proposed")
-    study.operator_answer(t, {"action": "approve"})
+    study.channel.answer(t, {"action": "approve"})
     wait_phase(study.path, t.number, "triggered")
-    study.operator_answer(t, {"action": "log", "path": str(bad)})
+    study.channel.answer(t, {"action": "log", "path": str(bad)})
     t0 = time.time()
     while "was not used" not in ((study.trial(t.number).user_attrs["operator"].get("note")) or ""):
         assert time.time() - t0 < 20
         time.sleep(0.05)
-    study.operator_answer(t, {"action": "log", "path": str(good)})
+    study.channel.answer(t, {"action": "log", "path": str(good)})
     th.join(20)
     res = box["result"]
     assert res.kind == "cost" and res.cost == pytest.approx(expected) and res.log_path == str(good.resolve())
@@ -144,6 +145,7 @@ class TtyEof(io.StringIO):
 
 def test_ctrl_d_at_a_terminal_still_aborts_with_a_channel(study):
     t = study.ask({"FootAngleY.P": 0.25, "FootAngleY.D": 0.125}, "real")
-    c = OperatorConsole(TtyEof(""), io.StringIO(), log_coster=integral_coster, channel=study, poll_interval=0.02)
+    c = OperatorConsole(TtyEof(""), io.StringIO(), log_coster=integral_coster, channel=study.channel,
+                        poll_interval=0.02)
     with pytest.raises(AbortRequested, match="end of input"):
         c.run(request(number=t.number))

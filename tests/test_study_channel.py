@@ -24,8 +24,8 @@ def _pending_real(s: Study):
 def test_answers_are_validated_against_the_phase_and_the_bounds(study):
     t = _pending_real(study)
     with pytest.raises(StudyInputError, match="no operator backend is waiting"):
-        study.operator_answer(t, {"action": "approve"})
-    study.operator_publish(t, "proposed", {"params": t.params})
+        study.channel.answer(t, {"action": "approve"})
+    study.channel.publish(t, "proposed", {"params": t.params})
     before = study.trial(t.number).user_attrs
     bad = [
         ({"action": "cost", "cost": 1.0}, "not possible now"),
@@ -40,11 +40,11 @@ def test_answers_are_validated_against_the_phase_and_the_bounds(study):
     ]
     for answer, msg in bad:
         with pytest.raises(StudyInputError, match=msg):
-            study.operator_answer(t, answer)
+            study.channel.answer(t, answer)
     assert study.trial(t.number).user_attrs == before  # a refused answer changes nothing
-    stored = study.operator_answer(t, {"action": "approve", "params": {"x": 0.5, "y": -0.25}})
+    stored = study.channel.answer(t, {"action": "approve", "params": {"x": 0.5, "y": -0.25}})
     assert stored["params"] == {"x": 0.5, "y": -0.25} and stored["by"] == "dashboard"
-    study.operator_publish(t, "triggered", {"params": stored["params"]})
+    study.channel.publish(t, "triggered", {"params": stored["params"]})
     for answer, msg in [({"action": "cost", "cost": -1.0}, "cannot be negative"),
                         ({"action": "cost", "cost": math.nan}, "finite"),
                         ({"action": "cost", "cost": True}, "finite number"),
@@ -52,45 +52,45 @@ def test_answers_are_validated_against_the_phase_and_the_bounds(study):
                         ({"action": "log"}, "needs 'path'"),
                         ({"action": "approve"}, "not possible now")]:
         with pytest.raises(StudyInputError, match=msg):
-            study.operator_answer(t, answer)
-    study.operator_answer(t, {"action": "cost", "cost": 2.5})
-    assert [a["action"] for a in study.operator_answers(t)] == ["approve", "cost"]
+            study.channel.answer(t, answer)
+    study.channel.answer(t, {"action": "cost", "cost": 2.5})
+    assert [a["action"] for a in study.channel.answers(t)] == ["approve", "cost"]
 
 
 def test_a_republished_proposal_drops_the_answers_of_an_earlier_run(study):
     t = _pending_real(study)
-    study.operator_publish(t, "proposed", {"params": t.params})
-    study.operator_answer(t, {"action": "approve"})
-    assert len(study.operator_answers(t)) == 1
-    study.operator_publish(t, "proposed", {"params": t.params})  # the learn process restarted
-    assert study.operator_answers(t) == []
+    study.channel.publish(t, "proposed", {"params": t.params})
+    study.channel.answer(t, {"action": "approve"})
+    assert len(study.channel.answers(t)) == 1
+    study.channel.publish(t, "proposed", {"params": t.params})  # the learn process restarted
+    assert study.channel.answers(t) == []
     assert len(study.trial(t.number).user_attrs["operator"]["answers"]) == 1  # kept, for the record
 
 
 def test_only_a_pending_real_trial_has_a_channel(study):
     sim = study.ask({"x": 0.5, "y": 0.0}, "sim")
     with pytest.raises(StudyInputError, match="only a real trial"):
-        study.operator_publish(sim, "proposed", {})
+        study.channel.publish(sim, "proposed", {})
     study.tell(sim, 1.0)
     with pytest.raises(StudyInputError, match="not pending"):
-        study.operator_publish(sim, "proposed", {})
+        study.channel.publish(sim, "proposed", {})
     t = _pending_real(study)
     with pytest.raises(StudyInputError, match="unknown operator phase"):
-        study.operator_publish(t, "ready", {})
-    study.operator_publish(t, "proposed", {})
+        study.channel.publish(t, "ready", {})
+    study.channel.publish(t, "proposed", {})
     study.tell(t, 3.0)
     with pytest.raises(StudyInputError, match="is complete, not pending"):
-        study.operator_answer(t, {"action": "approve"})
+        study.channel.answer(t, {"action": "approve"})
 
 
 def test_answers_from_another_connection_reach_the_backend(study, tmp_path):
     t = _pending_real(study)
-    study.operator_publish(t, "proposed", {"params": t.params})
+    study.channel.publish(t, "proposed", {"params": t.params})
     with Study.load(study.path) as other:  # the dashboard's own connection
-        other.operator_answer(t.number, {"action": "skip"})
-    assert [a["action"] for a in study.operator_answers(t.number)] == ["skip"]
+        other.channel.answer(t.number, {"action": "skip"})
+    assert [a["action"] for a in study.channel.answers(t.number)] == ["skip"]
     # the backend's next publish keeps the answer (read-modify-write inside one transaction)
-    study.operator_publish(t, "done", note="skipped")
+    study.channel.publish(t, "done", note="skipped")
     assert study.trial(t.number).user_attrs["operator"]["answers"][0]["action"] == "skip"
 
 

@@ -276,15 +276,23 @@ def test_damaged_trial_row_is_a_storage_error_naming_the_trial(tmp_path, column,
     assert r.returncode == 2 and "trial 1" in r.stderr and "Traceback" not in r.stderr
 
 
-# ---------------------------------------------------------------------------------------------- schema 1 -> 2
+# ---------------------------------------------------------------------------------------------- schema 1 -> 3
+#: the trials table of schema version 1 (before the state ``excluded`` and the column ``fitted_spec``)
+V1_TRIALS = """CREATE TABLE trials (
+    number INTEGER PRIMARY KEY,
+    state TEXT NOT NULL CHECK (state IN ('waiting', 'running', 'complete', 'fail', 'abandoned')),
+    source TEXT NOT NULL, params TEXT NOT NULL, origin TEXT NOT NULL, value REAL, created TEXT NOT NULL,
+    started TEXT, finished TEXT, info TEXT NOT NULL DEFAULT '{}', user_attrs TEXT NOT NULL DEFAULT '{}',
+    raw TEXT, reason TEXT)"""
+
+
 def test_version_1_file_is_upgraded_when_opened_for_writing(tmp_path):
     path = tmp_path / "s.db"
     with _study(path) as s:
         s.tell(s.ask({"x": 0.3, "y": 0.4}, "real"), 2.0)
     con = sqlite3.connect(path, isolation_level=None)
-    old = storage._SCHEMA.replace(", 'excluded'", "").split("CREATE INDEX")[0].split(";", 1)[1]
-    con.executescript("ALTER TABLE trials RENAME TO t2; DROP INDEX trials_state;" + old
-                      + "; INSERT INTO trials SELECT * FROM t2; DROP TABLE t2;"
+    con.executescript("ALTER TABLE trials RENAME TO t2; DROP INDEX trials_state; DROP INDEX trials_fitted;"
+                      + V1_TRIALS + "; INSERT INTO trials SELECT " + storage._V2_COLUMNS + " FROM t2; DROP TABLE t2;"
                       "UPDATE meta SET value = '1' WHERE key = 'schema_version';"
                       "DELETE FROM meta WHERE key = 'study_id';")
     con.close()
@@ -294,5 +302,5 @@ def test_version_1_file_is_upgraded_when_opened_for_writing(tmp_path):
         s.exclude(0, "the robot was hit by a cable")
         assert s.trial(0).state == "excluded"
     con = sqlite3.connect(path)
-    assert con.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "2"
+    assert con.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "3"
     con.close()

@@ -172,9 +172,9 @@ class Dashboard:
             answer = {k: v for k, v in body.items() if k != "number"}
             if answer.get("action") == "log":
                 preview = self._check_log(s, Path(str(answer.get("path", ""))))
-                stored = s.operator_answer(number, answer, by="dashboard")
+                stored = s.channel.answer(number, answer, by="dashboard")
                 return {"stored": stored, "log": preview}
-            return {"stored": s.operator_answer(number, answer, by="dashboard")}
+            return {"stored": s.channel.answer(number, answer, by="dashboard")}
 
     def _check_log(self, s: Study, path: Path) -> dict:
         """Cost the log as the backend will (:func:`mfgait.robot.logcost.cost_of_log_file`): a bad log is a 400."""
@@ -223,7 +223,7 @@ class Dashboard:
             path.write_bytes(data)
             try:
                 preview = self._check_log(s, path)
-                stored = s.operator_answer(number, {"action": "log", "path": str(path)}, by="dashboard")
+                stored = s.channel.answer(number, {"action": "log", "path": str(path)}, by="dashboard")
             except BaseException:
                 path.unlink(missing_ok=True)
                 raise

@@ -56,7 +56,8 @@ def make_real_backend(cfg: ExperimentConfig, study_path: Path, study: Study | No
         from mfgait.robot.operator import OperatorConsole
         from mfgait.study import presence
 
-        return OperatorConsole(j_max=lambda: costing.j_max(cfg, "real"), channel=study,
+        return OperatorConsole(j_max=lambda: costing.j_max(cfg, "real"),
+                               channel=None if study is None else study.channel,
                                penalty_of=lambda p: costing.penalty(cfg, p),
                                stored_value=lambda p, integral, fell: costing.real_value(cfg, p, integral, fell),
                                dashboard_attached=lambda: bool(presence.attached(study_path)))

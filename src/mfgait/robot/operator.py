@@ -60,12 +60,11 @@ RESULT_HELP = (
 
 
 class AnswerChannel(Protocol):
-    """Where dashboard answers come from: :class:`mfgait.study.Study` implements it."""
+    """Where dashboard answers come from: :class:`mfgait.study.channel.OperatorChannel` (``Study.channel``)."""
 
-    def operator_publish(self, trial: int, phase: str, request: dict | None = None, note: str | None = None
-                         ) -> Any: ...
+    def publish(self, trial: int, phase: str, request: dict | None = None, note: str | None = None) -> Any: ...
 
-    def operator_answers(self, trial: int) -> list[dict]: ...
+    def answers(self, trial: int) -> list[dict]: ...
 
 
 def _default_log_coster(path: Path, plane: str) -> tuple[float, dict]:
@@ -135,7 +134,7 @@ class OperatorConsole:
             threading.Thread(target=self._reader, args=(self._lines,), daemon=True,
                              name="operator-console").start()
         while True:
-            answers = self.channel.operator_answers(self._number)
+            answers = self.channel.answers(self._number)
             if len(answers) > self._consumed:
                 self._consumed += 1
                 return answers[self._consumed - 1]
@@ -192,7 +191,7 @@ class OperatorConsole:
                 "clips": self._clips(request),
                 "disturbance": getattr(request, "disturbance", None),
             }
-        self.channel.operator_publish(request.number if request is not None else self._number, phase, shown, note)
+        self.channel.publish(request.number if request is not None else self._number, phase, shown, note)
 
     def _clips(self, request: RealRequest) -> bool | None:
         """Whether a cost above J_max (and a fall) is stored as J_max (``[cost] falls = "clip"``); None: unknown."""

@@ -5,8 +5,12 @@ The backend *publishes* its phase (``proposed``: waiting for approve/edit/skip/a
 trial is running, waiting for its result; ``done``: a result was taken) with what the operator must see
 (the request). Anyone may then *post an answer*; an answer is validated against the phase and the study
 (an edit must stay within the bounds, a cost must be a finite number >= 0) before it is stored, and the
-backend polls for answers it has not consumed yet. Nothing here talks to SQLite; the ``Study`` methods
-that use these functions do the read-modify-write inside one write transaction.
+backend polls for answers it has not consumed yet.
+
+:class:`OperatorChannel` (a study's ``Study.channel``) is the channel on a study file: every publish and
+answer is one read-modify-write of the trial's ``user_attrs`` inside one write transaction of the
+:class:`~mfgait.study.storage.StudyStore`, so two processes never lose each other's update. The functions
+below it are the rules, with no storage. :func:`add_note` appends an annotation the same way.
 
 Stored layout::
 
@@ -24,6 +28,10 @@ import numbers
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from mfgait.jsonsafe import to_jsonable
+from mfgait.study.storage import StudyStore, encode
+from mfgait.study.trial import StudyInputError, Trial, TrialState, now_iso
+
 KEY = "operator"
 PHASES = ("proposed", "triggered", "done")
 ACTIONS: dict[str, tuple[str, ...]] = {
@@ -36,6 +44,82 @@ MAX_NOTE = 2000
 
 class ChannelError(ValueError):
     """An answer or a published state is invalid (the caller wraps it into a StudyInputError)."""
+
+
+Resolve = Callable[[Trial | int], Trial]
+
+
+def _modify(store: StudyStore, trial: Trial, update: Callable[[str, dict], dict], open_only: bool) -> None:
+    """``update(source, user_attrs)`` -> new user_attrs of ``trial``, in one write transaction; with
+    ``open_only`` the trial must still be pending. A ChannelError becomes a StudyInputError naming the trial."""
+    def step(state: str, source: str, attrs: dict) -> str:
+        if open_only and state != TrialState.RUNNING:
+            raise StudyInputError(f"{store.path}: trial {trial.number} is {state}, not pending; "
+                                  "there is nothing to answer")
+        try:
+            new = update(source, attrs)
+        except ChannelError as exc:
+            raise StudyInputError(f"{store.path}: trial {trial.number}: {exc}") from None
+        return encode(to_jsonable(new), "user_attrs", store.path)
+
+    store.update_user_attrs(trial.number, step)
+
+
+class OperatorChannel:
+    """The operator channel of one study's pending real trials (the ``AnswerChannel`` of
+    :class:`mfgait.robot.operator.OperatorConsole`). ``resolve`` gives the stored trial of a Trial or number
+    (refusing another study's trial); ``check_params`` is the study's bounds check of an edit."""
+
+    def __init__(self, store: StudyStore, resolve: Resolve, check_params: Callable[[Any], dict[str, float]]
+                 ) -> None:
+        self._store = store
+        self._resolve = resolve
+        self._check_params = check_params
+
+    def publish(self, trial_or_number: Trial | int, phase: str, request: dict | None = None,
+                note: str | None = None) -> Trial:
+        """The operator backend's side: its phase for a pending real trial and what the operator is shown."""
+        t = self._resolve(trial_or_number)
+
+        def update(source: str, attrs: dict) -> dict:
+            if source != "real":
+                raise ChannelError("only a real trial has an operator")
+            attrs[KEY] = publish(attrs.get(KEY), phase, request, note, now_iso())
+            return attrs
+
+        _modify(self._store, t, update, open_only=True)
+        return self._resolve(t.number)
+
+    def answer(self, trial_or_number: Trial | int, answer: Mapping[str, Any], by: str = "dashboard") -> dict:
+        """Post an operator's answer for a pending real trial (validated against the backend's phase and the
+        study's bounds; refused with StudyInputError otherwise). Returns the stored answer."""
+        t = self._resolve(trial_or_number)
+        stored: dict = {}
+
+        def update(source: str, attrs: dict) -> dict:
+            state = attrs.get(KEY)
+            ans = check_answer(state, answer, self._check_params)
+            ans.update({"by": str(by), "at": now_iso()})
+            state["answers"] = [*state.get("answers", []), ans]
+            stored.update(ans)
+            return attrs
+
+        _modify(self._store, t, update, open_only=True)
+        return stored
+
+    def answers(self, trial_or_number: Trial | int) -> list[dict]:
+        """The answers posted since the backend last published ``proposed`` (what it has to consume)."""
+        return new_answers(self._resolve(trial_or_number).user_attrs.get(KEY))
+
+
+def add_note(store: StudyStore, trial: Trial, text: str, by: str) -> None:
+    """Append a note (:func:`check_note`) to ``trial``'s ``user_attrs["notes"]``, in one write transaction."""
+    def update(source: str, attrs: dict) -> dict:
+        note = check_note(text)
+        attrs["notes"] = [*attrs.get("notes", []), {"text": note, "by": str(by), "at": now_iso()}]
+        return attrs
+
+    _modify(store, trial, update, open_only=False)
 
 
 def publish(state: Mapping[str, Any] | None, phase: str, request: Mapping[str, Any] | None, note: str | None,

@@ -4,7 +4,12 @@ A snapshot is a moment of the study: *before trial k was asked* (:func:`at_trial
 i complete trials* (:func:`after`). Its history is the trials that were complete at that moment (by
 their stored timestamps: finished before it, and not excluded before it; so a trial excluded later, or
 a trial still running when k was asked, is treated as the optimizer saw it), split into the cost data
-and the fall data exactly as :meth:`mfgait.study.Study.model_data` splits them for a proposal.
+and the fall data exactly as :meth:`mfgait.study.Study.model_data` splits them for a proposal (both use
+:func:`mfgait.study.history.model_data`).
+
+The functions take the study's trials and a :class:`ModelSetup` (what the study's settings say about its
+models), not the study: :meth:`mfgait.study.Study.model_at` and :meth:`~mfgait.study.Study.model_after`
+call them, so this module does not import the study.
 
 The models are :class:`mfgait.bo.methods.Models` (not a second construction): the cost GP in the units
 of the cost transform and, in ``constraint`` mode, the fall classifier. Their hyperparameters are
@@ -21,18 +26,28 @@ of the cost transform and, in ``constraint`` mode, the fall classifier. Their hy
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mfgait.bo import FallData, ModelSpec
 from mfgait.bo.methods import Models, Problem
+from mfgait.study.history import has_cost, model_data
 from mfgait.study.trial import Trial, TrialState
 
-if TYPE_CHECKING:
-    from mfgait.study.study import Study
-
 _END = "\uffff"  # after every ISO timestamp
+
+
+@dataclass(frozen=True, eq=False)
+class ModelSetup:
+    """What a study's settings say about its models: the bounds ((d, 2) array), the source costs, the stored
+    model (hyperparameters, or a MAP fit), the method options, the number of parameters and the fall mode."""
+
+    bounds: np.ndarray
+    sources: dict[str, float]
+    model: ModelSpec
+    options: dict
+    d: int
+    fall_mode: str
 
 
 @dataclass
@@ -129,9 +144,9 @@ def _newest_fit_before(trials: list[Trial], moment: str) -> dict | None:
     return None
 
 
-def _view(study: Study, done: list[Trial], fitted: dict | None, how: str, number: int | None) -> ModelView:
-    X, delta, y, falls = study.model_data(done)
-    spec = study.model
+def _view(setup: ModelSetup, done: list[Trial], fitted: dict | None, how: str, number: int | None) -> ModelView:
+    X, delta, y, falls = model_data(done, setup.d, setup.fall_mode)
+    spec = setup.model
     gp_spec = None
     if fitted is not None:
         gp_spec = ModelSpec.from_dict(fitted)
@@ -139,49 +154,38 @@ def _view(study: Study, done: list[Trial], fitted: dict | None, how: str, number
         how = "fixed"
     else:
         how = "fit"
-    opts = dict(study.options)
-    pb = Problem(study.bounds, dict(study.sources), spec, X, delta, y, np.random.default_rng(0), opts, falls, gp_spec)
-    fallen = [] if falls is None else sorted({t.number for t in done} - _cost_numbers(done))
-    return ModelView(Models(pb), study.bounds, opts, X, delta, y, falls, [t.number for t in done], how, number, fallen)
+    opts = dict(setup.options)
+    pb = Problem(setup.bounds, dict(setup.sources), spec, X, delta, y, np.random.default_rng(0), opts, falls, gp_spec)
+    fallen = [] if falls is None else sorted(t.number for t in done if not has_cost(t))
+    return ModelView(Models(pb), setup.bounds, opts, X, delta, y, falls, [t.number for t in done], how, number, fallen)
 
 
-def _cost_numbers(done: list[Trial]) -> set[int]:
-    """Numbers of the trials that enter the cost data (``constraint`` mode: not the fully fallen ones)."""
-    from mfgait.study.study import fall_outcome
-
-    out = set()
-    for t in done:
-        o = fall_outcome(t)
-        if o is None or o[0] < o[1]:
-            out.add(t.number)
-    return out
-
-
-def at_trial(study: Study, number: int) -> ModelView:
-    """The models of the proposal of trial ``number`` (the history complete when it was asked). For a trial
-    the optimizer did not propose (enqueued, user-chosen), the model the study had at that moment."""
-    trials = study.trials
-    t = study.trial(number)
+def at_trial(trials: list[Trial], number: int, setup: ModelSetup) -> ModelView:
+    """The models of the proposal of trial ``number`` (the history complete when it was asked), from all of
+    the study's ``trials``. For a trial the optimizer did not propose (enqueued, user-chosen), the model the
+    study had at that moment."""
+    t = next((t for t in trials if t.number == number), None)
+    if t is None:
+        raise KeyError(f"no trial number {number} among the study's {len(trials)} trials")
     moment = _started(t)
     done = _complete_at(trials, moment, inclusive=False)
     if t.origin == "proposed" and isinstance(t.info.get("fitted_spec"), dict):
-        return _view(study, done, dict(t.info["fitted_spec"]), "proposal", number)
-    if t.origin == "proposed" and not study.model.fit:
-        return _view(study, done, None, "fixed", number)
+        return _view(setup, done, dict(t.info["fitted_spec"]), "proposal", number)
+    if t.origin == "proposed" and not setup.model.fit:
+        return _view(setup, done, None, "fixed", number)
     fitted = _newest_fit_before(trials, moment)
-    return _view(study, done, fitted, "previous proposal", None)
+    return _view(setup, done, fitted, "previous proposal", None)
 
 
-def after(study: Study, n_complete: int | None = None) -> ModelView:
-    """The models after the first ``n_complete`` complete trials (in the order they finished; all of the
-    complete ones now if None): those of the proposal asked right then if there is one, else the newest
-    stored fit before that moment on that history."""
-    trials = study.trials
+def after(trials: list[Trial], n_complete: int | None, setup: ModelSetup) -> ModelView:
+    """The models after the first ``n_complete`` complete trials of the study's ``trials`` (in the order they
+    finished; all of the complete ones now if None): those of the proposal asked right then if there is one,
+    else the newest stored fit before that moment on that history."""
     finished = sorted((t for t in trials if t.state in (TrialState.COMPLETE, TrialState.EXCLUDED)
                        and t.datetime_complete), key=lambda t: t.datetime_complete)
     if n_complete is None:
         moment = _END
-        done = study.complete_trials()
+        done = [t for t in trials if t.state == TrialState.COMPLETE]
         nxt = _END
     else:
         n = int(n_complete)
@@ -199,6 +203,6 @@ def after(study: Study, n_complete: int | None = None) -> ModelView:
     else:
         asked = [t for t in trials if t.origin == "proposed" and moment < _started(t) < nxt]
     for t in sorted(asked, key=lambda t: t.number):
-        if isinstance(t.info.get("fitted_spec"), dict) or not study.model.fit:
-            return at_trial(study, t.number)
-    return _view(study, done, _newest_fit_before(trials, moment), "previous proposal", None)
+        if isinstance(t.info.get("fitted_spec"), dict) or not setup.model.fit:
+            return at_trial(trials, t.number, setup)
+    return _view(setup, done, _newest_fit_before(trials, moment), "previous proposal", None)

@@ -26,10 +26,16 @@ Tables
     another study's trial; absent in files made before it existed).
 ``trials``
     one row per trial; ``number`` is 0, 1, 2, ... in creation order and doubles as the counter ``k``
-    of the proposal's random stream ``default_rng([seed, k])``.
+    of the proposal's random stream ``default_rng([seed, k])``. ``fitted_spec`` repeats the proposal's
+    ``info["fitted_spec"]`` (the MAP-fitted hyperparameters, JSON) so that the newest fit is one indexed
+    query (:meth:`StudyStore.latest_fitted_spec`); NULL for a trial without one.
 
-Schema versions: 2 added the trial state ``excluded``; a version-1 file is upgraded in one transaction
-when it is opened for writing (and gets a ``study_id``); a read-only one is read as it is.
+Schema versions: 2 added the trial state ``excluded``, 3 the column ``fitted_spec``. An older file is upgraded
+in one transaction when it is opened for writing (a version-1 file also gets a ``study_id``; the column is
+filled from each trial's stored ``info``); a read-only one is read as it is.
+
+:class:`StudyStore` holds the named operations on the trials and the meta table (every write one
+:func:`write_transaction`); :class:`mfgait.study.Study` uses those and holds no SQL.
 """
 
 from __future__ import annotations
@@ -40,14 +46,16 @@ import os
 import sqlite3
 import urllib.parse
 import uuid
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
-from mfgait.errors import StorageError
+from mfgait.errors import StorageError, TrialStateError
+from mfgait.study.trial import StudyInputError, Trial, TrialState, now_iso
 
 APP_ID = "mfgait-study"
-SCHEMA_VERSION = 2
-READABLE_VERSIONS = ("1", "2")
+SCHEMA_VERSION = 3
+READABLE_VERSIONS = ("1", "2", "3")
 SQLITE_MAGIC = b"SQLite format 3\x00"
 
 _SCHEMA = """
@@ -68,10 +76,14 @@ CREATE TABLE trials (
     info        TEXT NOT NULL DEFAULT '{}',
     user_attrs  TEXT NOT NULL DEFAULT '{}',
     raw         TEXT,
-    reason      TEXT
+    reason      TEXT,
+    fitted_spec TEXT
 );
 CREATE INDEX trials_state ON trials (state);
+CREATE INDEX trials_fitted ON trials (number) WHERE fitted_spec IS NOT NULL;
 """
+#: the columns of a version-1 or version-2 ``trials`` table (version 3 added ``fitted_spec``)
+_V2_COLUMNS = "number, state, source, params, origin, value, created, started, finished, info, user_attrs, raw, reason"
 
 
 def dumps(obj: object) -> str:
@@ -117,25 +129,46 @@ def _open_read_only(path: Path, why: str) -> StudyConnection:
 
 
 def _migrate(conn: sqlite3.Connection, version: str) -> None:
-    """Upgrade a version-1 file (one transaction): rebuild ``trials`` with the ``excluded`` state."""
-    if version != "1":
+    """Upgrade a version-1 or -2 file to the current schema in one transaction: version 1 gets the ``trials``
+    table rebuilt with the ``excluded`` state and a ``study_id``; both get the ``fitted_spec`` column, filled
+    from each trial's ``info`` (a row whose ``info`` is damaged is left NULL: reading it reports the damage)."""
+    if version == str(SCHEMA_VERSION):
         return
     conn.execute("BEGIN IMMEDIATE")
     try:
-        conn.execute("ALTER TABLE trials RENAME TO trials_v1")
-        conn.execute("DROP INDEX IF EXISTS trials_state")
-        for stmt in _SCHEMA.split(";"):
-            if "CREATE TABLE trials" in stmt or "CREATE INDEX" in stmt:
-                conn.execute(stmt)
-        conn.execute("INSERT INTO trials SELECT * FROM trials_v1")
-        conn.execute("DROP TABLE trials_v1")
+        if version == "1":
+            conn.execute("ALTER TABLE trials RENAME TO trials_v1")
+            conn.execute("DROP INDEX IF EXISTS trials_state")
+            for stmt in _SCHEMA.split(";"):
+                if "CREATE TABLE trials" in stmt or "CREATE INDEX" in stmt:
+                    conn.execute(stmt)
+            conn.execute(f"INSERT INTO trials ({_V2_COLUMNS}) SELECT {_V2_COLUMNS} FROM trials_v1")
+            conn.execute("DROP TABLE trials_v1")
+            conn.execute("INSERT OR IGNORE INTO meta (key, value) VALUES ('study_id', ?)",
+                         (dumps(uuid.uuid4().hex),))
+        else:
+            conn.execute("ALTER TABLE trials ADD COLUMN fitted_spec TEXT")
+            conn.execute("CREATE INDEX trials_fitted ON trials (number) WHERE fitted_spec IS NOT NULL")
+        for number, info in conn.execute("SELECT number, info FROM trials").fetchall():
+            spec = _fitted_spec_of(info)
+            if spec is not None:
+                conn.execute("UPDATE trials SET fitted_spec = ? WHERE number = ?", (spec, number))
         conn.execute("UPDATE meta SET value = ? WHERE key = 'schema_version'", (str(SCHEMA_VERSION),))
-        conn.execute("INSERT OR IGNORE INTO meta (key, value) VALUES ('study_id', ?)", (dumps(uuid.uuid4().hex),))
         conn.execute("COMMIT")
     except BaseException:
         with contextlib.suppress(sqlite3.Error):
             conn.execute("ROLLBACK")
         raise
+
+
+def _fitted_spec_of(info_text: str | None) -> str | None:
+    """The ``fitted_spec`` column of a trial with this stored ``info``: its ``fitted_spec`` dict as JSON, or None."""
+    try:
+        info = json.loads(info_text) if info_text is not None else None
+    except ValueError:
+        return None
+    spec = info.get("fitted_spec") if isinstance(info, dict) else None
+    return dumps(spec) if isinstance(spec, dict) else None
 
 
 def create_database(path: Path, meta: dict[str, object]) -> sqlite3.Connection:
@@ -272,3 +305,172 @@ def write_transaction(conn: sqlite3.Connection, path: Path) -> Iterator[sqlite3.
         raise StorageError(f"{path}: cannot commit ({exc})") from exc
     with contextlib.suppress(sqlite3.Error):  # the commit stands; a busy checkpoint is retried after the next one
         conn.execute("PRAGMA wal_checkpoint(PASSIVE)").fetchone()
+
+
+def encode(obj: Any, what: str, path: Path) -> str:
+    """:func:`dumps` of a value given to the study; a value JSON cannot hold is a StudyInputError naming ``what``."""
+    try:
+        return dumps(obj)
+    except (TypeError, ValueError) as exc:
+        raise StudyInputError(f"{path}: {what} must be JSON-serializable ({exc})") from exc
+
+
+class StudyStore:
+    """The named operations on one open study file: reads, and writes that are each one transaction
+    (:func:`write_transaction`: committed, and the log checkpointed, before the call returns).
+
+    Values arrive already validated and, where they are JSON columns given by the user (``user_attrs``,
+    ``raw``), already encoded (:func:`encode`), so that a refused value is refused before anything is written.
+    """
+
+    def __init__(self, conn: StudyConnection, path: Path) -> None:
+        self.conn = conn
+        self.path = path
+        columns = {r["name"] for r in conn.execute("PRAGMA table_info(trials)")}
+        #: a read-only file older than schema 3 has no ``fitted_spec`` column (it is not upgraded)
+        self._fitted_column = "fitted_spec" in columns
+
+    @property
+    def read_only(self) -> str | None:
+        """Why this study cannot be written (it was opened read-only), or None."""
+        return getattr(self.conn, "read_only", None)
+
+    def close(self) -> None:
+        self.conn.close()
+
+    # ------------------------------------------------------------------ meta
+    def meta(self) -> dict[str, object]:
+        return read_meta(self.conn, self.path)
+
+    def stop_reason(self) -> str | None:
+        row = self.conn.execute("SELECT value FROM meta WHERE key = 'stop_reason'").fetchone()
+        try:
+            return None if row is None else json.loads(row["value"])
+        except ValueError as exc:
+            raise StorageError(f"{self.path}: meta field 'stop_reason' is not valid JSON ({exc})") from exc
+
+    def record_stop_reason(self, reason: str) -> None:
+        with write_transaction(self.conn, self.path) as c:
+            c.execute("UPDATE meta SET value = ? WHERE key = 'stop_reason'", (dumps(reason),))
+
+    # ------------------------------------------------------------------ reading trials
+    def trials(self, study_id: str | None, states: tuple[str, ...] | None = None, number: int | None = None
+               ) -> list[Trial]:
+        """The trials (all, those in ``states``, or trial ``number``), by number; a damaged row is a StorageError."""
+        where, args = [], []
+        if states is not None:
+            where.append(f"state IN ({', '.join('?' * len(states))})")
+            args.extend(states)
+        if number is not None:
+            where.append("number = ?")
+            args.append(int(number))
+        sql = "SELECT * FROM trials " + ("WHERE " + " AND ".join(where) if where else "") + " ORDER BY number"
+        try:
+            return [Trial.from_row(r, study_id) for r in self.conn.execute(sql, args)]
+        except StorageError as exc:
+            raise StorageError(f"{self.path}: {exc}; the study file was damaged (edited by hand?)") from None
+
+    def count(self) -> int:
+        return int(self.conn.execute("SELECT COUNT(*) FROM trials").fetchone()[0])
+
+    def next_number(self) -> int:
+        """The number the next trial gets (0, 1, 2, ... in creation order)."""
+        row = self.conn.execute("SELECT MAX(number) FROM trials").fetchone()
+        return 0 if row[0] is None else int(row[0]) + 1
+
+    def has_waiting(self) -> bool:
+        return self.conn.execute("SELECT 1 FROM trials WHERE state = ? LIMIT 1",
+                                 (TrialState.WAITING,)).fetchone() is not None
+
+    def latest_fitted_spec(self) -> dict | None:
+        """The ``fitted_spec`` of the newest trial that has one (any state), or None."""
+        if self._fitted_column:
+            row = self.conn.execute("SELECT fitted_spec FROM trials WHERE fitted_spec IS NOT NULL "
+                                    "ORDER BY number DESC LIMIT 1").fetchone()
+            return None if row is None else json.loads(row[0])
+        for (info,) in self.conn.execute("SELECT info FROM trials ORDER BY number DESC"):  # read-only old file
+            spec = _fitted_spec_of(info)
+            if spec is not None:
+                return json.loads(spec)
+        return None
+
+    # ------------------------------------------------------------------ writing trials
+    def _insert(self, c: sqlite3.Connection, number: int, state: str, source: str, params: dict, origin: str,
+                info: dict) -> None:
+        now = now_iso()
+        spec = info.get("fitted_spec")
+        c.execute(
+            "INSERT INTO trials (number, state, source, params, origin, created, started, info, fitted_spec) "
+            "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            (number, state, source, dumps(params), origin, now, now if state == TrialState.RUNNING else None,
+             dumps(info), dumps(spec) if isinstance(spec, dict) else None),
+        )
+
+    def add_trial(self, state: str, source: str, params: dict, origin: str, info: dict,
+                  number: int | None = None) -> int:
+        """Insert a new trial (state waiting or running) and return its number: the next one, or ``number``,
+        which must still be the next one when the write lock is held (else another process wrote meanwhile)."""
+        with write_transaction(self.conn, self.path) as c:
+            nxt = self.next_number()
+            if number is not None and nxt != number:
+                raise StorageError(f"{self.path}: another process wrote to the study during ask(); one writer only")
+            self._insert(c, nxt, state, source, params, origin, info)
+        return nxt
+
+    def add_complete_trial(self, source: str, params: dict, origin: str, info: dict, value: float,
+                           user_attrs: str) -> int:
+        """Insert an already evaluated trial as complete (one transaction) and return its number."""
+        with write_transaction(self.conn, self.path) as c:
+            number = self.next_number()
+            self._insert(c, number, TrialState.RUNNING, source, params, origin, info)
+            c.execute("UPDATE trials SET state = ?, value = ?, finished = ?, user_attrs = ? WHERE number = ?",
+                      (TrialState.COMPLETE, float(value), now_iso(), user_attrs, number))
+        return number
+
+    def claim_waiting(self) -> int | None:
+        """Move the oldest waiting trial to running in one write transaction and return its number (None if
+        there is none). The select and the update run under the same write lock and the update must change
+        exactly one row, so two processes never claim the same enqueued trial."""
+        if not self.has_waiting():
+            return None
+        with write_transaction(self.conn, self.path) as c:
+            row = c.execute("SELECT number FROM trials WHERE state = ? ORDER BY number LIMIT 1",
+                            (TrialState.WAITING,)).fetchone()
+            if row is None:
+                return None
+            cur = c.execute("UPDATE trials SET state = ?, started = ? WHERE number = ? AND state = ?",
+                            (TrialState.RUNNING, now_iso(), row[0], TrialState.WAITING))
+            if cur.rowcount != 1:
+                raise StorageError(f"{self.path}: trial {row[0]} was claimed by another writer")
+        return int(row[0])
+
+    def finish_trial(self, number: int, state: str, value: float | None, reason: str | None,
+                     user_attrs: str | None, raw: str | None) -> None:
+        """Close an open (waiting or running) trial as ``state``; ``user_attrs``/``raw`` (JSON text) replace the
+        stored ones unless None. Another writer having finished it first is a TrialStateError."""
+        with write_transaction(self.conn, self.path) as c:
+            cur = c.execute(
+                "UPDATE trials SET state = ?, value = ?, reason = ?, finished = ?, "
+                "started = COALESCE(started, ?), user_attrs = COALESCE(?, user_attrs), raw = COALESCE(?, raw) "
+                "WHERE number = ? AND state IN (?, ?)",
+                (state, value, reason, now_iso(), now_iso(), user_attrs, raw, number, *TrialState.OPEN),
+            )
+            if cur.rowcount != 1:
+                raise TrialStateError(f"{self.path}: trial {number} was finished by another writer")
+
+    def exclude_trial(self, number: int, reason: str, user_attrs: str) -> None:
+        """Move a complete trial to ``excluded`` with its reason and new user_attrs (JSON text)."""
+        with write_transaction(self.conn, self.path) as c:
+            cur = c.execute("UPDATE trials SET state = ?, reason = ?, user_attrs = ? WHERE number = ? AND state = ?",
+                            (TrialState.EXCLUDED, reason, user_attrs, number, TrialState.COMPLETE))
+            if cur.rowcount != 1:
+                raise TrialStateError(f"{self.path}: trial {number} was changed by another writer")
+
+    def update_user_attrs(self, number: int, update: Callable[[str, str, dict], str]) -> None:
+        """Read-modify-write of a trial's user_attrs inside one write transaction (no lost update between
+        processes): ``update(state, source, user_attrs)`` returns the new user_attrs as JSON text, or raises
+        (then nothing is written)."""
+        with write_transaction(self.conn, self.path) as c:
+            row = c.execute("SELECT state, source, user_attrs FROM trials WHERE number = ?", (number,)).fetchone()
+            text = update(row["state"], row["source"], json.loads(row["user_attrs"]))
+            c.execute("UPDATE trials SET user_attrs = ? WHERE number = ?", (text, number))

@@ -25,156 +25,42 @@ stored study unchanged.
 
 from __future__ import annotations
 
-import json
 import math
 import numbers
 import time
 import uuid
 from collections.abc import Mapping
 from dataclasses import replace
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from mfgait.bo import METHODS, SOURCES, FallData, ModelSpec, StopRule, kld_filter_update, propose, recommend
+from mfgait.bo import METHODS, FallData, ModelSpec, StopRule, kld_filter_update, propose, recommend
 from mfgait.bo.fall_budget import BudgetState
 from mfgait.bo.fall_budget import state as fall_budget_state
-from mfgait.bo.kernels import make_kernel
 from mfgait.errors import StorageError, TrialStateError
 from mfgait.jsonsafe import to_jsonable as _jsonable
-from mfgait.study import channel, storage
+from mfgait.study import channel, history, model_view, settings, storage
+from mfgait.study.history import FALL_MODES, fall_outcome, probe_outcome
+from mfgait.study.storage import encode as _check_json
 from mfgait.study.trial import StudyInputError, Trial, TrialState
+from mfgait.study.trial import now_iso as _now
 
-FALL_MODES = ("clip", "constraint")
+__all__ = ["FALL_MODES", "Study", "fall_outcome", "probe_outcome"]
+
 _ORIGIN_PROPOSED = "proposed"
 _ORIGIN_USER = "user"
 _ORIGIN_ENQUEUED = "enqueued"
 
 
-def _now() -> str:
-    return datetime.now(UTC).isoformat(timespec="microseconds")
-
-
-def _check_json(obj: Any, what: str, path: Path) -> str:
-    try:
-        return storage.dumps(obj)
-    except (TypeError, ValueError) as exc:
-        raise StudyInputError(f"{path}: {what} must be JSON-serializable ({exc})") from exc
-
-
-def _validate_params(params: Any) -> list[tuple[str, float, float]]:
-    if isinstance(params, Mapping):
-        items = list(params.items())
-    else:
-        try:
-            items = [(p[0], (p[1], p[2])) if len(p) == 3 else (p[0], p[1]) for p in params]
-        except (TypeError, IndexError) as exc:
-            raise StudyInputError(f"study params must be a mapping name -> (low, high), got {params!r}") from exc
-    if not items:
-        raise StudyInputError("study params: at least one parameter is needed")
-    out: list[tuple[str, float, float]] = []
-    seen: set[str] = set()
-    for name, rng in items:
-        if not isinstance(name, str) or not name:
-            raise StudyInputError(f"study params: parameter names must be non-empty strings, got {name!r}")
-        if name in seen:
-            raise StudyInputError(f"study params: duplicate parameter name {name!r}")
-        seen.add(name)
-        try:
-            low, high = (float(v) for v in rng)
-        except (TypeError, ValueError) as exc:
-            raise StudyInputError(f"study params: {name!r} needs (low, high), got {rng!r}") from exc
-        if not (math.isfinite(low) and math.isfinite(high) and low < high):
-            raise StudyInputError(f"study params: {name!r} needs finite low < high, got ({low}, {high})")
-        if not math.isfinite(high - low):
-            raise StudyInputError(f"study params: {name!r}: the width of ({low}, {high}) overflows a float")
-        out.append((name, low, high))
-    return out
-
-
-def _validate_model(spec: ModelSpec, d: int) -> None:
-    """Refuse hyperparameters no GP can use (else every ``ask`` fails later with a bare ValueError)."""
-    try:
-        make_kernel(str(spec.kernel), np.ones(d), 1.0, 0.25)
-    except (ValueError, AttributeError) as exc:
-        raise StudyInputError(f"study model: kernel {spec.kernel!r} is unknown; choose 'se' or 'rq'") from exc
-
-    def number(field: str, v: Any, positive: bool) -> None:
-        ok = not isinstance(v, bool) and isinstance(v, numbers.Real) and math.isfinite(float(v))
-        if not ok or (float(v) <= 0 if positive else float(v) < 0):
-            need = "> 0" if positive else ">= 0"
-            raise StudyInputError(f"study model: {field} must be a finite number {need}, got {v!r}")
-
-    if spec.lengthscales is not None:
-        ls = spec.lengthscales if isinstance(spec.lengthscales, list | tuple) else [spec.lengthscales]
-        for i, v in enumerate(ls):
-            number(f"lengthscales[{i}]", v, True)
-    number("alpha", spec.alpha, True)
-    for field in ("std_sim", "std_err", "noise_sim", "noise_real"):
-        number(field, getattr(spec, field), False)
-    for field in ("mean_sim", "mean_err"):
-        v = getattr(spec, field)
-        if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(float(v)):
-            raise StudyInputError(f"study model: {field} must be a finite number, got {v!r}")
-    if not isinstance(spec.fit, bool):
-        raise StudyInputError(f"study model: fit must be true or false, got {spec.fit!r}")
-
-
-def _validate_sources(sources: Any) -> dict[str, float]:
-    if not isinstance(sources, Mapping) or not sources:
-        raise StudyInputError(f"study sources must be a mapping source -> cost, e.g. {{'sim': 1, 'real': 3}}, "
-                              f"got {sources!r}")
-    out: dict[str, float] = {}
-    for src in SOURCES:  # canonical order
-        if src not in sources:
-            continue
-        cost = sources[src]
-        if isinstance(cost, bool) or not isinstance(cost, numbers.Real) or not (
-            math.isfinite(float(cost)) and float(cost) > 0
-        ):
-            raise StudyInputError(f"study sources: cost of {src!r} must be a finite number > 0, got {cost!r}")
-        out[src] = float(cost)
-    unknown = [s for s in sources if s not in SOURCES]
-    if unknown:
-        raise StudyInputError(f"study sources: unknown source {unknown[0]!r}; sources are {', '.join(SOURCES)}")
-    if "real" not in out:
-        raise StudyInputError("study sources: the 'real' source (the target) is required")
-    return out
-
-
-def fall_outcome(t: Trial) -> tuple[int, int] | None:
-    """``(k, n)``: k of the trial's n runs fell, from its user_attrs (``falls`` with ``n_runs`` or ``runs`` for
-    an averaged simulation, ``fell`` for a single trial), or None when the trial says nothing about falls."""
-    ua = t.user_attrs
-    if "falls" in ua and ua.get("falls") is not None:
-        n = ua.get("n_runs")
-        if n is None and isinstance(ua.get("runs"), list):
-            n = len(ua["runs"])
-        if n is not None and int(n) >= 1:
-            return min(int(ua["falls"]), int(n)), int(n)
-    if "fell" in ua and ua.get("fell") is not None:
-        return int(bool(ua["fell"])), 1
-    return None
-
-
-def probe_outcome(t: Trial) -> tuple[int, int] | None:
-    """``(k, n)``: k of the simulated trial's n robustness probes fell (``probe_falls`` of ``probe_n``), or None."""
-    ua = t.user_attrs
-    if t.source != "sim" or ua.get("probe_falls") is None or not ua.get("probe_n"):
-        return None
-    n = int(ua["probe_n"])
-    return min(int(ua["probe_falls"]), n), n
-
-
 class Study:
     """A persistent ask/tell optimization study. Use :meth:`create` or :meth:`load`, not the constructor."""
 
-    def __init__(self, path: Path, conn: Any) -> None:
+    def __init__(self, path: Path, conn: storage.StudyConnection) -> None:
         self.path = path
-        self._conn = conn
-        meta = storage.read_meta(conn, path)
+        self._store = storage.StudyStore(conn, path)
+        meta = self._store.meta()
         try:
             self.name: str = str(meta["name"])
             self.method: str = str(meta["method"])
@@ -196,7 +82,9 @@ class Study:
             conn.close()
             raise StorageError(f"{path}: the study's meta table is incomplete or invalid ({exc!r})") from exc
         #: why this study cannot be written (opened read-only), or None
-        self.read_only: str | None = getattr(conn, "read_only", None)
+        self.read_only: str | None = self._store.read_only
+        #: the operator channel of the pending real trials (:mod:`mfgait.study.channel`)
+        self.channel = channel.OperatorChannel(self._store, self._resolve, self.validate_params)
 
     # ------------------------------------------------------------------ creation and opening
     @classmethod
@@ -224,8 +112,8 @@ class Study:
         makes the study read each trial's fall outcome from its user_attrs (:meth:`model_data`).
         """
         path = Path(path)
-        plist = _validate_params(params)
-        srcs = _validate_sources(sources)
+        plist = settings.validate_params(params)
+        srcs = settings.validate_sources(sources)
         if method not in METHODS:
             raise StudyInputError(f"study method {method!r} is unknown; choose one of {', '.join(METHODS)}")
         try:
@@ -233,7 +121,7 @@ class Study:
             rule = stop if isinstance(stop, StopRule) else StopRule.from_dict(dict(stop or {}))
         except (TypeError, ValueError) as exc:
             raise StudyInputError(f"study model/stop settings are invalid: {exc}") from exc
-        _validate_model(spec, len(plist))
+        settings.validate_model(spec, len(plist))
         if spec.lengthscales is not None and len(spec.lengthscales) != len(plist):
             raise StudyInputError(
                 f"study model: {len(spec.lengthscales)} lengthscales for {len(plist)} parameters"
@@ -265,7 +153,7 @@ class Study:
         return cls(path, storage.open_database(path))
 
     def close(self) -> None:
-        self._conn.close()
+        self._store.close()
 
     def __enter__(self) -> Study:
         return self
@@ -274,7 +162,7 @@ class Study:
         self.close()
 
     def __repr__(self) -> str:
-        return f"Study({str(self.path)!r}, method={self.method!r}, trials={self._count()})"
+        return f"Study({str(self.path)!r}, method={self.method!r}, trials={self._store.count()})"
 
     # ------------------------------------------------------------------ read access
     @property
@@ -289,21 +177,10 @@ class Study:
     @property
     def stop_reason(self) -> str | None:
         """Why the study stopped (recorded by :meth:`should_stop`), or ``None``."""
-        row = self._conn.execute("SELECT value FROM meta WHERE key = 'stop_reason'").fetchone()
-        try:
-            return None if row is None else json.loads(row["value"])
-        except ValueError as exc:
-            raise StorageError(f"{self.path}: meta field 'stop_reason' is not valid JSON ({exc})") from exc
+        return self._store.stop_reason()
 
-    def _rows(self, where: str = "", args: tuple = ()) -> list[Trial]:
-        sql = "SELECT * FROM trials " + where + " ORDER BY number"
-        try:
-            return [Trial.from_row(r, self.study_id) for r in self._conn.execute(sql, args)]
-        except StorageError as exc:
-            raise StorageError(f"{self.path}: {exc}; the study file was damaged (edited by hand?)") from None
-
-    def _count(self) -> int:
-        return int(self._conn.execute("SELECT COUNT(*) FROM trials").fetchone()[0])
+    def _rows(self, *states: str) -> list[Trial]:
+        return self._store.trials(self.study_id, states or None)
 
     @property
     def trials(self) -> list[Trial]:
@@ -311,26 +188,27 @@ class Study:
         return self._rows()
 
     def trial(self, number: int) -> Trial:
-        rows = self._rows("WHERE number = ?", (int(number),))
+        rows = self._store.trials(self.study_id, number=int(number))
         if not rows:
-            raise TrialStateError(f"{self.path}: no trial number {number} (the study has {self._count()} trials)")
+            raise TrialStateError(f"{self.path}: no trial number {number} (the study has {self._store.count()} "
+                                  "trials)")
         return rows[0]
 
     def pending(self) -> list[Trial]:
         """Trials asked but never told (state running), oldest first: re-run or abandon them."""
-        return self._rows("WHERE state = ?", (TrialState.RUNNING,))
+        return self._rows(TrialState.RUNNING)
 
     def waiting(self) -> list[Trial]:
         """Enqueued trials not handed out yet, oldest first."""
-        return self._rows("WHERE state = ?", (TrialState.WAITING,))
+        return self._rows(TrialState.WAITING)
 
     def complete_trials(self) -> list[Trial]:
         """The complete trials (not the excluded ones): the data the model is built from."""
-        return self._rows("WHERE state = ?", (TrialState.COMPLETE,))
+        return self._rows(TrialState.COMPLETE)
 
     def spent_trials(self) -> list[Trial]:
         """The trials that were evaluated and told a cost: complete and excluded ones (what the budget counts)."""
-        return self._rows("WHERE state IN (?, ?)", (TrialState.COMPLETE, TrialState.EXCLUDED))
+        return self._rows(TrialState.COMPLETE, TrialState.EXCLUDED)
 
     def history(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(X, delta, y) of the complete trials, in trial order: the data the model is built from."""
@@ -343,44 +221,14 @@ class Study:
 
     @property
     def fall_mode(self) -> str:
-        """``options["falls"]``: ``"constraint"`` (falls are a learned constraint, a fallen trial's cost is
-        unknown) or ``"clip"`` (every told value is a cost, the thesis; also every study without the option)."""
-        mode = self.options.get("falls", "clip")
-        return mode if mode in FALL_MODES else "clip"
+        """``options["falls"]`` (:func:`mfgait.study.history.fall_mode`): ``"constraint"`` or ``"clip"``."""
+        return history.fall_mode(self.options)
 
     def model_data(self, done: list[Trial] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, FallData | None]:
-        """(X, delta, y) of the cost model and the fall data, from the complete trials.
-
-        ``clip`` mode: every complete trial with its told value, no fall data (the thesis). ``constraint``
-        mode: a trial whose runs all fell (a fallen real trial, a simulation batch with k = n) has an unknown
-        cost and is left out of (X, delta, y); every trial with a fall outcome (:func:`fall_outcome`) enters
-        the fall data; a partly fallen simulation batch enters both (its told value is the cost of the runs
-        that did not fall, see ``mfgait.experiment.costing``); the robustness probes of simulated trials
-        (:func:`probe_outcome`) are the fall data's ``probe``."""
+        """(X, delta, y) of the cost model and the fall data, from the complete trials (all now, or ``done``),
+        split by the study's fall mode as :func:`mfgait.study.history.model_data` says."""
         done = self.complete_trials() if done is None else done
-        d = len(self._params)
-        if self.fall_mode != "constraint":
-            keep, outs = done, []
-        else:
-            outs = [(t, fall_outcome(t)) for t in done]
-            keep = [t for t, o in outs if o is None or o[0] < o[1]]
-            outs = [(t, o) for t, o in outs if o is not None]
-        X = np.array([t.x for t in keep], dtype=float).reshape(-1, d)
-        delta = np.array([t.delta for t in keep], dtype=int)
-        y = np.array([t.value for t in keep], dtype=float)
-        if self.fall_mode != "constraint":
-            return X, delta, y, None
-        probes = [(t, o) for t in done if (o := probe_outcome(t)) is not None]
-        probe = None
-        if probes:
-            probe = FallData(np.array([t.x for t, _ in probes], dtype=float).reshape(-1, d), np.zeros(len(probes)),
-                             np.array([o[0] for _, o in probes], dtype=float),
-                             np.array([o[1] for _, o in probes], dtype=float))
-        falls = FallData(np.array([t.x for t, _ in outs], dtype=float).reshape(-1, d),
-                         np.array([t.delta for t, _ in outs], dtype=int),
-                         np.array([o[0] for _, o in outs], dtype=float), np.array([o[1] for _, o in outs], dtype=float),
-                         probe)
-        return X, delta, y, falls
+        return history.model_data(done, len(self._params), self.fall_mode)
 
     def fall_budget(self, done: list[Trial] | None = None) -> BudgetState | None:
         """The fall budget's state (:mod:`mfgait.bo.fall_budget`) after the complete trials ``done`` (default:
@@ -416,10 +264,8 @@ class Study:
         return float(sum(self.sources[t.source] for t in self.spent_trials()))
 
     def last_kld_filtered(self) -> float | None:
-        for t in reversed(self.complete_trials()):
-            if t.info.get("kld_filtered") is not None:
-                return float(t.info["kld_filtered"])
-        return None
+        """The filtered KLD of the newest complete trial that has one (:func:`.history.last_kld_filtered`)."""
+        return history.last_kld_filtered(self.complete_trials())
 
     def should_stop(self) -> str | None:
         """The stored stop rule's reason to stop now, or ``None``; a reason is recorded as ``stop_reason``.
@@ -432,15 +278,9 @@ class Study:
         done = [t for t in spent if t.state == TrialState.COMPLETE]
         n_real = sum(1 for t in spent if t.source == "real")
         cost = float(sum(self.sources[t.source] for t in spent))
-        kld = None
-        for t in reversed(done):
-            if t.info.get("kld_filtered") is not None:
-                kld = float(t.info["kld_filtered"])
-                break
-        reason = self.stop.check(len(spent), n_real, cost, kld)
+        reason = self.stop.check(len(spent), n_real, cost, history.last_kld_filtered(done))
         if reason is not None and self.stop_reason != reason and not self.read_only:
-            with storage.write_transaction(self._conn, self.path) as c:
-                c.execute("UPDATE meta SET value = ? WHERE key = 'stop_reason'", (storage.dumps(reason),))
+            self._store.record_stop_reason(reason)
         return reason
 
     # ------------------------------------------------------------------ validation helpers
@@ -497,26 +337,11 @@ class Study:
                     f"study's trial #{t.number} ({stored.source}, {stored.params}); nothing was stored")
         return stored
 
-    def _insert(self, c: Any, number: int, state: str, source: str, params: dict, origin: str, info: dict) -> None:
-        now = _now()
-        c.execute(
-            "INSERT INTO trials (number, state, source, params, origin, created, started, info) "
-            "VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
-            (number, state, source, storage.dumps(params), origin, now,
-             now if state == TrialState.RUNNING else None, storage.dumps(info)),
-        )
-
-    def _next_number(self) -> int:
-        row = self._conn.execute("SELECT MAX(number) FROM trials").fetchone()
-        return 0 if row[0] is None else int(row[0]) + 1
-
     # ------------------------------------------------------------------ ask / enqueue
     def enqueue(self, params: Mapping[str, float], source: str | None = None) -> Trial:
         """Queue a user-chosen point (initial design, calibration); ``ask`` hands it out before proposing."""
         p, src = self._check_point(params, self._default_source(source))
-        with storage.write_transaction(self._conn, self.path) as c:
-            number = self._next_number()
-            self._insert(c, number, TrialState.WAITING, src, p, _ORIGIN_ENQUEUED, {"origin": _ORIGIN_ENQUEUED})
+        number = self._store.add_trial(TrialState.WAITING, src, p, _ORIGIN_ENQUEUED, {"origin": _ORIGIN_ENQUEUED})
         return self.trial(number)
 
     def ask(self, params: Mapping[str, float] | None = None, source: str | None = None, *, new: bool = False,
@@ -541,40 +366,20 @@ class Study:
                 raise StudyInputError(f"{self.path}: only_sources needs the mfes method, not {self.method!r}")
         if params is not None:
             p, src = self._check_point(params, self._default_source(source))
-            with storage.write_transaction(self._conn, self.path) as c:
-                number = self._next_number()
-                self._insert(c, number, TrialState.RUNNING, src, p, _ORIGIN_USER, {"origin": _ORIGIN_USER})
-            return self.trial(number)
+            return self.trial(self._store.add_trial(TrialState.RUNNING, src, p, _ORIGIN_USER, {"origin": _ORIGIN_USER}))
         if source is not None:
             raise StudyInputError(f"{self.path}: ask(source=...) needs params too (the method picks the source)")
         if not new:
             pend = self.pending()
             if pend:
                 return pend[0]
-        claimed = self._claim_waiting()
+        claimed = self._store.claim_waiting()
         if claimed is not None:
             return self.trial(claimed)
         return self._ask_proposal(fantasize_pending, only_sources)
 
-    def _claim_waiting(self) -> int | None:
-        """Move the oldest waiting trial to running in one write transaction and return its number (None if
-        there is none). The select and the update run under the same write lock and the update must change
-        exactly one row, so two processes never claim the same enqueued trial."""
-        if not self._conn.execute("SELECT 1 FROM trials WHERE state = ? LIMIT 1", (TrialState.WAITING,)).fetchone():
-            return None
-        with storage.write_transaction(self._conn, self.path) as c:
-            row = c.execute("SELECT number FROM trials WHERE state = ? ORDER BY number LIMIT 1",
-                            (TrialState.WAITING,)).fetchone()
-            if row is None:
-                return None
-            cur = c.execute("UPDATE trials SET state = ?, started = ? WHERE number = ? AND state = ?",
-                            (TrialState.RUNNING, _now(), row[0], TrialState.WAITING))
-            if cur.rowcount != 1:
-                raise StorageError(f"{self.path}: trial {row[0]} was claimed by another writer")
-        return int(row[0])
-
     def _ask_proposal(self, fantasize_pending: bool = False, only_sources: tuple[str, ...] | None = None) -> Trial:
-        number = self._next_number()
+        number = self._store.next_number()
         done = self.complete_trials()
         d = len(self._params)
         X, delta, y, falls = self.model_data(done)
@@ -614,14 +419,9 @@ class Study:
                                             best=self.best_real(done))
         t_rec = time.perf_counter() - t0
         raw = prop.info.get("dH_selected")
-        prev = None
-        for t in reversed(done):
-            if t.info.get("kld_filtered") is not None:
-                prev = float(t.info["kld_filtered"])
-                break
         kld_f = None
         if raw is not None and math.isfinite(float(raw)):
-            kld_f = kld_filter_update(prev, float(raw), self.stop.v, self.stop.filter)
+            kld_f = kld_filter_update(history.last_kld_filtered(done), float(raw), self.stop.v, self.stop.filter)
         info = _jsonable(dict(prop.info))
         info.update({
             "origin": _ORIGIN_PROPOSED,
@@ -639,10 +439,7 @@ class Study:
             info["fantasized"] = fantasized
             info["only_sources"] = None if only_sources is None else list(only_sources)
         params = {n: float(v) for n, v in zip(self.param_names, x, strict=True)}
-        with storage.write_transaction(self._conn, self.path) as c:
-            if self._next_number() != number:
-                raise StorageError(f"{self.path}: another process wrote to the study during ask(); one writer only")
-            self._insert(c, number, TrialState.RUNNING, prop.source, params, _ORIGIN_PROPOSED, info)
+        self._store.add_trial(TrialState.RUNNING, prop.source, params, _ORIGIN_PROPOSED, info, number=number)
         return self.trial(number)
 
     def _recommendation(self, X: np.ndarray, delta: np.ndarray, y: np.ndarray, number: int,
@@ -673,23 +470,22 @@ class Study:
         when it is fitted (:mod:`mfgait.bo.hyperfit`); the stored model itself otherwise."""
         if not self.model.fit:
             return self.model
-        row = self._conn.execute("SELECT info FROM trials WHERE info LIKE '%\"fitted_spec\"%' "
-                                 "ORDER BY number DESC LIMIT 1").fetchone()
-        last = json.loads(row["info"]).get("fitted_spec") if row is not None else None
+        last = self._store.latest_fitted_spec()
         return replace(self.model, fit_start=dict(last)) if isinstance(last, dict) else self.model
 
     def model_at(self, number: int):
         """The cost and fall models the proposal of trial ``number`` used (:func:`mfgait.study.model_view.at_trial`)."""
-        from mfgait.study.model_view import at_trial
-
-        return at_trial(self, number)
+        self.trial(number)  # an unknown number is a TrialStateError naming it
+        return model_view.at_trial(self.trials, int(number), self._setup())
 
     def model_after(self, n_complete: int | None = None):
         """The models after the first ``n_complete`` complete trials, all if None
         (:func:`mfgait.study.model_view.after`)."""
-        from mfgait.study.model_view import after
+        return model_view.after(self.trials, n_complete, self._setup())
 
-        return after(self, n_complete)
+    def _setup(self) -> model_view.ModelSetup:
+        return model_view.ModelSetup(self.bounds, dict(self.sources), self.model, dict(self.options),
+                                     len(self._params), self.fall_mode)
 
     def fitted_model(self) -> ModelSpec:
         """The hyperparameters of the newest proposal (its ``fitted_spec``), or the study's fixed model."""
@@ -701,7 +497,7 @@ class Study:
         X, delta, y, falls = self.model_data()
         spec = self.model_for_fit()
         gp_spec = ModelSpec.from_dict(dict(spec.fit_start)) if spec.fit_start else None
-        rec, _ = self._recommendation(X, delta, y, self._next_number(), gp_spec, falls, best=self.best_real())
+        rec, _ = self._recommendation(X, delta, y, self._store.next_number(), gp_spec, falls, best=self.best_real())
         return None if rec is None else _jsonable(rec)
 
     # ------------------------------------------------------------------ tell / fail / abandon
@@ -717,15 +513,7 @@ class Study:
                 raise StudyInputError(f"{self.path}: user_attrs must be a mapping with string keys, got {user_attrs!r}")
             attrs_text = _check_json(dict(t.user_attrs) | _jsonable(dict(user_attrs)), "user_attrs", self.path)
         raw_text = None if raw is None else _check_json(_jsonable(raw), "raw", self.path)
-        with storage.write_transaction(self._conn, self.path) as c:
-            cur = c.execute(
-                "UPDATE trials SET state = ?, value = ?, reason = ?, finished = ?, "
-                "started = COALESCE(started, ?), user_attrs = COALESCE(?, user_attrs), raw = COALESCE(?, raw) "
-                "WHERE number = ? AND state IN (?, ?)",
-                (state, value, reason, _now(), _now(), attrs_text, raw_text, t.number, *TrialState.OPEN),
-            )
-            if cur.rowcount != 1:
-                raise TrialStateError(f"{self.path}: trial {t.number} was finished by another writer")
+        self._store.finish_trial(t.number, state, value, reason, attrs_text, raw_text)
         return self.trial(t.number)
 
     def tell(self, trial_or_number: Trial | int, cost: float, *, user_attrs: dict | None = None,
@@ -765,11 +553,7 @@ class Study:
             raise TrialStateError(f"{self.path}: trial {t.number} is {t.state}; only a complete trial can be "
                                   f"excluded{hint}")
         attrs = _check_json(dict(t.user_attrs) | {"excluded_at": _now()}, "user_attrs", self.path)
-        with storage.write_transaction(self._conn, self.path) as c:
-            cur = c.execute("UPDATE trials SET state = ?, reason = ?, user_attrs = ? WHERE number = ? AND state = ?",
-                            (TrialState.EXCLUDED, why, attrs, t.number, TrialState.COMPLETE))
-            if cur.rowcount != 1:
-                raise TrialStateError(f"{self.path}: trial {t.number} was changed by another writer")
+        self._store.exclude_trial(t.number, why, attrs)
         return self.trial(t.number)
 
     def add_trial(self, params: Mapping[str, float], source: str | None, cost: float, *,
@@ -779,69 +563,12 @@ class Study:
         if isinstance(cost, bool) or not isinstance(cost, numbers.Real) or not math.isfinite(float(cost)):
             raise StudyInputError(f"{self.path}: the cost must be a finite real number, got {cost!r}")
         attrs = _check_json(_jsonable(dict(user_attrs or {})), "user_attrs", self.path)
-        with storage.write_transaction(self._conn, self.path) as c:
-            number = self._next_number()
-            self._insert(c, number, TrialState.RUNNING, src, p, _ORIGIN_USER, {"origin": _ORIGIN_USER})
-            c.execute("UPDATE trials SET state = ?, value = ?, finished = ?, user_attrs = ? WHERE number = ?",
-                      (TrialState.COMPLETE, float(cost), _now(), attrs, number))
+        number = self._store.add_complete_trial(src, p, _ORIGIN_USER, {"origin": _ORIGIN_USER}, float(cost), attrs)
         return self.trial(number)
 
-    # ------------------------------------------------------------------ operator channel and notes
-    def _update_user_attrs(self, trial_or_number: Trial | int, update: Any, open_only: bool) -> Trial:
-        """Read-modify-write of a trial's user_attrs inside one write transaction (no lost update between
-        processes). ``update(row, attrs)`` returns the new attrs or raises ChannelError / StudyInputError."""
-        t = self._resolve(trial_or_number)
-        with storage.write_transaction(self._conn, self.path) as c:
-            row = c.execute("SELECT state, source, user_attrs FROM trials WHERE number = ?", (t.number,)).fetchone()
-            if open_only and row["state"] != TrialState.RUNNING:
-                raise StudyInputError(f"{self.path}: trial {t.number} is {row['state']}, not pending; "
-                                      "there is nothing to answer")
-            try:
-                attrs = update(row, json.loads(row["user_attrs"]))
-            except channel.ChannelError as exc:
-                raise StudyInputError(f"{self.path}: trial {t.number}: {exc}") from None
-            text = _check_json(_jsonable(attrs), "user_attrs", self.path)
-            c.execute("UPDATE trials SET user_attrs = ? WHERE number = ?", (text, t.number))
-        return self.trial(t.number)
-
-    def operator_publish(self, trial_or_number: Trial | int, phase: str, request: dict | None = None,
-                         note: str | None = None) -> Trial:
-        """The operator backend's side of the channel (:mod:`mfgait.study.channel`): its phase for a
-        pending real trial and what the operator is shown."""
-        def update(row: Any, attrs: dict) -> dict:
-            if row["source"] != "real":
-                raise channel.ChannelError("only a real trial has an operator")
-            attrs[channel.KEY] = channel.publish(attrs.get(channel.KEY), phase, request, note, _now())
-            return attrs
-
-        return self._update_user_attrs(trial_or_number, update, open_only=True)
-
-    def operator_answer(self, trial_or_number: Trial | int, answer: Mapping[str, Any], by: str = "dashboard"
-                        ) -> dict:
-        """Post an operator's answer for a pending real trial (validated against the backend's phase and the
-        study's bounds; refused with StudyInputError otherwise). Returns the stored answer."""
-        stored: dict = {}
-
-        def update(row: Any, attrs: dict) -> dict:
-            state = attrs.get(channel.KEY)
-            ans = channel.check_answer(state, answer, self.validate_params)
-            ans.update({"by": str(by), "at": _now()})
-            state["answers"] = [*state.get("answers", []), ans]
-            stored.update(ans)
-            return attrs
-
-        self._update_user_attrs(trial_or_number, update, open_only=True)
-        return stored
-
-    def operator_answers(self, trial_or_number: Trial | int) -> list[dict]:
-        """The answers posted since the backend last published ``proposed`` (what it has to consume)."""
-        return channel.new_answers(self._resolve(trial_or_number).user_attrs.get(channel.KEY))
-
+    # ------------------------------------------------------------------ notes
     def annotate(self, trial_or_number: Trial | int, text: str, by: str = "user") -> Trial:
         """Append a note to any trial's ``user_attrs["notes"]`` (its state, cost and parameters never change)."""
-        def update(row: Any, attrs: dict) -> dict:
-            note = channel.check_note(text)
-            attrs["notes"] = [*attrs.get("notes", []), {"text": note, "by": str(by), "at": _now()}]
-            return attrs
-
-        return self._update_user_attrs(trial_or_number, update, open_only=False)
+        t = self._resolve(trial_or_number)
+        channel.add_note(self._store, t, text, by)
+        return self.trial(t.number)

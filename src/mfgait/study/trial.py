@@ -4,11 +4,17 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from datetime import UTC, datetime
 from typing import Any
 
 import numpy as np
 
 from mfgait.errors import MfgaitError, StorageError
+
+
+def now_iso() -> str:
+    """The current time as the trials store it: ISO 8601 UTC with microseconds."""
+    return datetime.now(UTC).isoformat(timespec="microseconds")
 
 
 class StudyInputError(MfgaitError, ValueError):

@@ -1,0 +1,97 @@
+"""A study's history as the optimizer sees it: the cost data, the fall data and the filtered KLD, from trials.
+
+Plain functions of a list of :class:`~mfgait.study.trial.Trial` (no storage, no study object), shared by the
+proposals of :class:`mfgait.study.Study` and the snapshots of :mod:`mfgait.study.model_view`, so that a view
+splits a history exactly as the proposal made at that moment did.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from mfgait.bo import FallData
+from mfgait.study.trial import Trial
+
+FALL_MODES = ("clip", "constraint")
+
+
+def fall_mode(options: Mapping[str, Any]) -> str:
+    """``options["falls"]``: ``"constraint"`` (falls are a learned constraint, a fallen trial's cost is unknown)
+    or ``"clip"`` (every told value is a cost, the thesis; also every study without the option)."""
+    mode = options.get("falls", "clip")
+    return mode if mode in FALL_MODES else "clip"
+
+
+def fall_outcome(t: Trial) -> tuple[int, int] | None:
+    """``(k, n)``: k of the trial's n runs fell, from its user_attrs (``falls`` with ``n_runs`` or ``runs`` for
+    an averaged simulation, ``fell`` for a single trial), or None when the trial says nothing about falls."""
+    ua = t.user_attrs
+    if "falls" in ua and ua.get("falls") is not None:
+        n = ua.get("n_runs")
+        if n is None and isinstance(ua.get("runs"), list):
+            n = len(ua["runs"])
+        if n is not None and int(n) >= 1:
+            return min(int(ua["falls"]), int(n)), int(n)
+    if "fell" in ua and ua.get("fell") is not None:
+        return int(bool(ua["fell"])), 1
+    return None
+
+
+def probe_outcome(t: Trial) -> tuple[int, int] | None:
+    """``(k, n)``: k of the simulated trial's n robustness probes fell (``probe_falls`` of ``probe_n``), or None."""
+    ua = t.user_attrs
+    if t.source != "sim" or ua.get("probe_falls") is None or not ua.get("probe_n"):
+        return None
+    n = int(ua["probe_n"])
+    return min(int(ua["probe_falls"]), n), n
+
+
+def has_cost(t: Trial) -> bool:
+    """Whether a complete trial enters the cost data in ``constraint`` mode (not when all its runs fell)."""
+    o = fall_outcome(t)
+    return o is None or o[0] < o[1]
+
+
+def model_data(done: Sequence[Trial], d: int, mode: str
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, FallData | None]:
+    """(X, delta, y) of the cost model and the fall data of the complete trials ``done`` (d parameters).
+
+    ``clip`` mode: every complete trial with its told value, no fall data (the thesis). ``constraint``
+    mode: a trial whose runs all fell (a fallen real trial, a simulation batch with k = n) has an unknown
+    cost and is left out of (X, delta, y); every trial with a fall outcome (:func:`fall_outcome`) enters
+    the fall data; a partly fallen simulation batch enters both (its told value is the cost of the runs
+    that did not fall, see ``mfgait.experiment.costing``); the robustness probes of simulated trials
+    (:func:`probe_outcome`) are the fall data's ``probe``."""
+    if mode != "constraint":
+        keep, outs = list(done), []
+    else:
+        pairs = [(t, fall_outcome(t)) for t in done]
+        keep = [t for t, o in pairs if o is None or o[0] < o[1]]
+        outs = [(t, o) for t, o in pairs if o is not None]
+    X = np.array([t.x for t in keep], dtype=float).reshape(-1, d)
+    delta = np.array([t.delta for t in keep], dtype=int)
+    y = np.array([t.value for t in keep], dtype=float)
+    if mode != "constraint":
+        return X, delta, y, None
+    probes = [(t, o) for t in done if (o := probe_outcome(t)) is not None]
+    probe = None
+    if probes:
+        probe = FallData(np.array([t.x for t, _ in probes], dtype=float).reshape(-1, d), np.zeros(len(probes)),
+                         np.array([o[0] for _, o in probes], dtype=float),
+                         np.array([o[1] for _, o in probes], dtype=float))
+    falls = FallData(np.array([t.x for t, _ in outs], dtype=float).reshape(-1, d),
+                     np.array([t.delta for t, _ in outs], dtype=int),
+                     np.array([o[0] for _, o in outs], dtype=float), np.array([o[1] for _, o in outs], dtype=float),
+                     probe)
+    return X, delta, y, falls
+
+
+def last_kld_filtered(done: Sequence[Trial]) -> float | None:
+    """The filtered KLD (5.14), (5.15) stored by the newest of the complete trials ``done`` that has one."""
+    for t in reversed(done):
+        if t.info.get("kld_filtered") is not None:
+            return float(t.info["kld_filtered"])
+    return None
