@@ -79,10 +79,10 @@ def test_end_of_input_waits_for_the_dashboard_that_serves_the_study(tmp_path):
         try:
             wait_for("proposed", p)
             with Study.load(db) as s:
-                s.operator_answer(0, {"action": "approve"})
+                s.channel.answer(0, {"action": "approve"})
             wait_for("triggered", p)
             with Study.load(db) as s:
-                s.operator_answer(0, {"action": "cost", "cost": 3.0})
+                s.channel.answer(0, {"action": "cost", "cost": 3.0})
             assert p.wait(timeout=120) == 0, log.read_text()
         finally:
             if p.poll() is None:
