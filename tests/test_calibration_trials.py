@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import sqlite3
 
 import pytest
 
@@ -101,8 +102,11 @@ def test_learn_from_a_calibration_stores_its_real_experiments(tmp_path):
     db2 = tmp_path / "s2.db"
     study, _ = open_study(cfg, db2, "random")
     add_calibration_trials(cfg, study)
-    study._conn.execute("DELETE FROM trials WHERE number > 0")
     study.close()
+    con = sqlite3.connect(db2)  # as if killed after the first added trial
+    con.execute("DELETE FROM trials WHERE number > 0")
+    con.commit()
+    con.close()
     learn(cfg, study_path=db2, method="random", out=io.StringIO(), real=robot)
     with Study.load(db2) as s:
         assert [t.user_attrs.get("calibration_index") for t in s.trials] == [0, 1, 2, None]
