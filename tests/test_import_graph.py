@@ -200,10 +200,8 @@ def test_the_layer_table_is_read():
         assert layer_of(names[0] + ".x", rows, shared) == names[0]
 
 
-# circles being broken on other branches (the fall classifier's fit, the study's model view); this list goes
-# when they land
-KNOWN_CIRCLES = [{"mfgait.bo.fall_fit", "mfgait.bo.fall_model", "mfgait.bo.fall_error_fit"},
-                 {"mfgait.study.model_view", "mfgait.study.study"}]
+# circles being broken on other branches (the fall classifier's fit); this list goes when they land
+KNOWN_CIRCLES = [{"mfgait.bo.fall_fit", "mfgait.bo.fall_model", "mfgait.bo.fall_error_fit"}]
 
 
 def test_no_import_circles():
