@@ -50,8 +50,7 @@ def test_no_function_over_80_lines_without_a_reason():
 
 
 MAX_MODULE_LINES = 600
-# being split on another branch (the study's storage); this list goes when that lands
-KNOWN_LONG_MODULES = {"study/study.py"}
+KNOWN_LONG_MODULES: set[str] = set()  # modules being split on another branch (none now)
 
 
 def test_no_module_over_600_lines_without_a_reason():

@@ -93,7 +93,7 @@ def evil_server(dashboard):
 
 def _untouched(db: Path) -> None:
     with Study.load(db) as s:
-        assert s.operator_answers(2) == [], s.operator_answers(2)
+        assert s.channel.answers(2) == [], s.channel.answers(2)
         assert s.trial(0).user_attrs.get("notes") in (None, []), s.trial(0).user_attrs.get("notes")
         assert s.trial(2).state == "running"
 
@@ -135,7 +135,7 @@ def test_a_page_on_another_site_cannot_drive_the_dashboard(tmp_path, dashboard, 
             page.click("#op-approve")
             for _ in range(100):
                 with Study.load(db) as s:
-                    answers = s.operator_answers(2)
+                    answers = s.channel.answers(2)
                 if answers:
                     break
                 page.wait_for_timeout(100)

@@ -29,7 +29,7 @@ def pending_study(path):
     for p, src in (({"x": 0.1, "y": 0.2}, "sim"), ({"x": 0.3, "y": 0.4}, "real")):
         s.tell(s.ask(p, src), 1.0, user_attrs={"fell": False} if src == "real" else {"falls": 0})
     t = s.ask({"x": 0.2, "y": 1.0}, "real")
-    s.operator_publish(t, "proposed", {"params": t.params, "penalty": 0.5, "j_max": 9.0,
+    s.channel.publish(t, "proposed", {"params": t.params, "penalty": 0.5, "j_max": 9.0,
                                        "predicted_real": [1.0, 0.5], "predicted_sim": [0.9, 0.2]})
     s.close()
     return path
@@ -67,7 +67,7 @@ def request(port, method, path, *, host=None, headers=None, body=b""):
 
 def nothing_stored(db):
     with Study.load(db) as s:
-        return s.operator_answers(2) == [] and not s.trial(0).user_attrs.get("notes")
+        return s.channel.answers(2) == [] and not s.trial(0).user_attrs.get("notes")
 
 
 def test_a_cross_site_simple_post_is_refused(served):
@@ -121,7 +121,7 @@ def test_a_same_origin_post_needs_the_page_token_and_json(served):
                           headers={"Content-Type": "application/json", "X-Mfgait-Token": token})
     assert status == 200, doc
     with Study.load(db) as s:
-        assert [a["action"] for a in s.operator_answers(2)] == ["approve"]
+        assert [a["action"] for a in s.channel.answers(2)] == ["approve"]
 
 
 def test_the_page_carries_its_token(served):
