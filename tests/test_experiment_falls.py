@@ -205,8 +205,9 @@ def test_learn_warns_when_the_robot_falls_where_the_simulation_walks(tmp_path):
     from mfgait.bo.fall_calibration import check
     from mfgait.experiment.learn import real_fall_calibration
 
+    # the per-trial gate with the fixed error latent (the behaviour before the fall budget): falls to check
     cfg = make_cfg(tmp_path, sim={"world": {"fall_norm": 5.0}}, real={"world": {"fall_norm": 0.8}},
-                   stop={"max_iter": 40, "max_real": 8})
+                   stop={"max_iter": 40, "max_real": 8}, safety={"fall_budget": "none", "fit_fall_error": False})
     out = io.StringIO()
     summary = learn(cfg, tmp_path / "toy.db", "mfes", out=out)
     text = out.getvalue()
@@ -227,4 +228,23 @@ def test_learn_warns_when_the_robot_falls_where_the_simulation_walks(tmp_path):
 
     request = Learner(cfg, s, None, None, io.StringIO()).real_request(real[-1])
     assert request.fall_check == cal.to_dict()
+    s.close()
+
+
+def test_with_the_defaults_one_fall_where_the_simulation_walks_keeps_the_robot_off(tmp_path):
+    """The same worlds with the defaults (fall budget 0.5, the error latent fitted on the real outcomes): after
+    the first real fall the fitted error latent raises the predicted real fall risk where the robot falls and
+    no second real trial falls (the gate alone: at least 2 falls, the test above); the budget is shown."""
+    cfg = make_cfg(tmp_path, sim={"world": {"fall_norm": 5.0}}, real={"world": {"fall_norm": 0.8}},
+                   stop={"max_iter": 40, "max_real": 8})
+    out = io.StringIO()
+    summary = learn(cfg, tmp_path / "toy.db", "mfes", out=out)
+    s = Study.load(tmp_path / "toy.db")
+    real = [t for t in s.complete_trials() if t.source == "real"]
+    fell = [t.number for t in real if t.user_attrs.get("fell")]
+    assert summary.real_falls <= 1 and len(fell) <= 1
+    if fell:
+        after = [t for t in real if t.number > fell[0]]
+        assert all(t.info["fall_model"]["error_fit"]["std_err"] > 0.5 for t in after)
+    assert "fall budget: " in out.getvalue()
     s.close()

@@ -19,9 +19,10 @@ class SafetyConfig:
     p_fall_recommend: float = 0.05
     p_probe_fall: float = 0.1
     fit_fall_model: bool = False  # type-II MAP fit of the fall classifier's lengthscales (mfgait.bo.fall_fit)
-    # expected real falls over the whole study (mfgait.bo.fall_budget); None: the per-trial gate p_fall_real alone
-    fall_budget: float | None = None
-    fit_fall_error: bool = False  # fit the fall classifier's sim-to-real error latent (mfgait.bo.fall_error_fit)
+    # expected real falls over the whole study (mfgait.bo.fall_budget; why 0.5: docs/config.md); None ("none"):
+    # the per-trial gate p_fall_real alone, as before the budget
+    fall_budget: float | None = 0.5
+    fit_fall_error: bool = True  # fit the fall classifier's sim-to-real error latent (mfgait.bo.fall_error_fit)
 
 
 def parse_safety(data: Any, path: Path) -> SafetyConfig:
