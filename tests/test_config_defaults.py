@@ -77,5 +77,19 @@ def test_stop_defaults_are_the_stop_rules():
 
 
 def test_choice_lists_are_the_numerics_lists():
+    from mfgait.experiment.config import FALL_MODES
+    from mfgait.study.history import FALL_MODES as STUDY_FALL_MODES
+
+    assert set(FALL_MODES) == set(STUDY_FALL_MODES)
     assert set(KERNELS) == set(BO_KERNELS) and set(TRANSFORMS) == set(BO_TRANSFORMS)
     assert set(SOURCE_RULES) == set(BO_SOURCE_RULES) and AVERAGES == COST_AVERAGES
+
+
+def test_an_unknown_kernel_is_refused_naming_every_kernel():
+    import pytest
+
+    from mfgait.errors import MfgaitError
+    from mfgait.study.settings import validate_model
+
+    with pytest.raises(MfgaitError, match="kernel 'matern' is unknown; choose one of " + ", ".join(BO_KERNELS)):
+        validate_model(ModelSpec(kernel="matern"), 2)

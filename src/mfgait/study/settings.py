@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from mfgait.bo import SOURCES, ModelSpec
-from mfgait.bo.kernels import make_kernel
+from mfgait.bo.kernels import KERNELS, make_kernel
 from mfgait.study.trial import StudyInputError
 
 
@@ -52,7 +52,8 @@ def validate_model(spec: ModelSpec, d: int) -> None:
     try:
         make_kernel(str(spec.kernel), np.ones(d), 1.0, 0.25)
     except (ValueError, AttributeError) as exc:
-        raise StudyInputError(f"study model: kernel {spec.kernel!r} is unknown; choose 'se' or 'rq'") from exc
+        raise StudyInputError(f"study model: kernel {spec.kernel!r} is unknown; choose one of "
+                              f"{', '.join(KERNELS)}") from exc
 
     def number(field: str, v: Any, positive: bool) -> None:
         ok = not isinstance(v, bool) and isinstance(v, numbers.Real) and math.isfinite(float(v))

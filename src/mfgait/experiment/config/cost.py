@@ -11,6 +11,7 @@ from mfgait.cost.penalty import Penalty
 from mfgait.experiment.config.table import Table
 from mfgait.sim.protocol import TrialConfig
 
+#: = mfgait.study.history.FALL_MODES (tested equal): importing mfgait.study would load the optimizer for a config
 FALL_MODES = ("constraint", "clip")
 
 THESIS_DEFAULT_COST = 16.28  # the thesis's real cost of the hand-tuned gains (Sec. 6.2.3), the unit of s and psi_J
