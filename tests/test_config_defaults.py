@@ -81,6 +81,11 @@ def test_choice_lists_are_the_numerics_lists():
     from mfgait.study.history import FALL_MODES as STUDY_FALL_MODES
 
     assert set(FALL_MODES) == set(STUDY_FALL_MODES)
+    from mfgait.bo import METHODS
+    from mfgait.bo.stopping import FILTER_FORMS
+    from mfgait.experiment.config import CONFIG_METHODS, KLD_FILTERS
+
+    assert KLD_FILTERS == FILTER_FORMS and set(CONFIG_METHODS) <= set(METHODS)
     assert set(KERNELS) == set(BO_KERNELS) and set(TRANSFORMS) == set(BO_TRANSFORMS)
     assert set(SOURCE_RULES) == set(BO_SOURCE_RULES) and AVERAGES == COST_AVERAGES
 
