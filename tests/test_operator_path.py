@@ -9,6 +9,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 
 from mfgait.study import Study
@@ -221,3 +222,97 @@ def test_a_short_mfes_study_says_why_it_has_no_real_trial_and_no_recommendation(
     assert code == 2
     assert "no complete trials?" not in err
     assert "no recommendation: no point with P_real(fall) <= 0.05 yet" in err and "least risky point" in err
+
+
+def _lognormal_band(mean, std, level=0.90):
+    """Median and central band of the log-normal with this mean and std (scipy's lognorm as the oracle)."""
+    from scipy.stats import lognorm
+
+    s2 = math.log1p((std / mean) ** 2)
+    dist = lognorm(s=math.sqrt(s2), scale=math.exp(math.log(mean) - s2 / 2))
+    return dist.median(), dist.ppf((1 - level) / 2), dist.ppf((1 + level) / 2)
+
+
+def _band_text(b) -> str:
+    return f"{b[0]:.4g} (90 % band {b[1]:.4g} to {b[2]:.4g})"
+
+
+@pytest.fixture(scope="module")
+def mfes_to_the_robot(tmp_path_factory):
+    """A toy MF-ES study (log cost model, the default) that simulates 12 times, then asks the robot once
+    (measured with this seed), run by `mfgait learn` with the operator's answers; (study path, output)."""
+    import contextlib
+    import io
+
+    tmp = tmp_path_factory.mktemp("mfes")
+    cfg = write_config(tmp / "toy.toml", stop={"max_iter": 13, "max_real": 1})
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        code, _, _ = run_cli(["learn", cfg, "--study", tmp / "s.db"], "\n15\n\n")
+    assert code == 0, out.getvalue()
+    return tmp / "s.db", out.getvalue()
+
+
+def test_predictions_are_the_median_and_band_of_the_log_normal(mfes_to_the_robot):
+    db, out = mfes_to_the_robot
+    with Study.load(db) as s:
+        real = [t for t in s.trials if t.source == "real"]
+        assert len(real) == 1 and s.options["transform"] == "log"
+        mean, std = real[0].info["predicted"]["real"]
+        rec = s.recommend()
+    shown = next(line for line in out.splitlines() if "predicted real cost:" in line)
+    assert shown.strip() == f"predicted real cost: {_band_text(_lognormal_band(mean, std))}"
+    assert "+-" not in shown
+    summary = next(line for line in out.splitlines() if line.startswith("  recommendation:"))
+    assert f"(predicted real cost {_band_text(_lognormal_band(rec['mean'], rec['std']))})" in summary
+
+
+def test_dashboard_shows_the_median_band_and_the_observed_range(mfes_to_the_robot):
+    from starlette.testclient import TestClient
+
+    from mfgait.dashboard.app import create_app
+
+    db, _ = mfes_to_the_robot
+    with Study.load(db) as s:
+        values = [t.value for t in s.complete_trials() if t.source == "real"]
+        t = next(t for t in s.trials if t.source == "real")
+        mean, std = t.info["predicted"]["real"]
+        view = s.model_after(None)
+    client = TestClient(create_app(db, None))
+    m = client.get("/api/model").json()
+    assert m["kind"] == "grid" and m["transform"] == "log"
+    assert m["observed_range"] == [min(values), max(values)]
+    i, j = 5, 17
+    c = view.cost(np.array([[m["x"][j], m["y"][i]]]), "real")
+    b = _lognormal_band(float(c["mean"][0]), float(c["std"][0]))
+    assert m["median"][i][j] == pytest.approx(b[0], rel=1e-6) and m["upper"][i][j] == pytest.approx(b[2], rel=1e-6)
+    pr = client.post("/api/predict", json={"params": t.params}).json()
+    c = view.cost(np.array([list(t.params.values())]), "real")
+    assert pr["real_band"] == pytest.approx(_lognormal_band(float(c["mean"][0]), float(c["std"][0])), rel=1e-6)
+    app_js = client.get("/static/app.js").text
+    assert "observed-range" in app_js and "posterior median of the real cost" in app_js
+
+
+def test_report_posterior_colours_on_a_log_scale_to_the_observed_range(mfes_to_the_robot, tmp_path, capsys):
+    from matplotlib.colors import LogNorm
+    from matplotlib.contour import ContourSet
+
+    from mfgait.report import figures as F
+    from mfgait.report.data import load_study_data
+    from mfgait.report.posterior import posterior_snapshot, snapshot_iterations
+
+    db, _ = mfes_to_the_robot
+    assert run_cli(["report", db, "--out", tmp_path / "rep"], "", capsys)[0] == 0
+    assert (tmp_path / "rep" / "posterior_sequence.png").is_file() or list((tmp_path / "rep").glob("posterior*"))
+    data = load_study_data(str(db))
+    snaps = [posterior_snapshot(data, k, resolution=9) for k in snapshot_iterations(len(data.complete()), 3)]
+    y = snaps[-1].y  # every observed cost (the histories are nested)
+    for fig in (F.draw_posterior_sequence(data, snaps), F.draw_posterior_final(data, snaps[-1])):
+        sets = [c for ax in fig.axes if ax.name != "3d" for c in ax.collections if isinstance(c, ContourSet)
+                and c.filled]
+        assert sets and all(isinstance(cs.norm, LogNorm) for cs in sets)
+        assert sets[0].norm.vmax == pytest.approx(y.max())  # the highest observed cost, not the tail's 7-30
+        assert sets[0].norm.vmin <= y.min()
+        bar = next(cs.colorbar for cs in sets if cs.colorbar is not None)
+        assert "observed range" in bar.ax.get_ylabel()
+        assert sorted(ln.get_ydata()[0] for ln in bar.ax.lines) == pytest.approx([y.min(), y.max()])

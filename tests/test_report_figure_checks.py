@@ -247,9 +247,11 @@ def test_posterior_sequence_shares_one_scale_and_reads_cleanly(study):
     assert len({(cs.norm.vmin, cs.norm.vmax) for cs in sets}) == 1
     for cs in sets[1:]:
         np.testing.assert_array_equal(cs.levels, sets[0].levels)
-    lo = min(s.mean.min() for s in snaps)
-    hi = max(s.mean.max() for s in snaps)
-    assert sets[0].norm.vmin <= lo and sets[0].norm.vmax >= hi
+    # it spans the lowest median and the observed costs, and ends at the highest observed cost (a higher
+    # posterior is clipped to the top colour, so the observed range fills the scale)
+    lo = min(s.center.min() for s in snaps)
+    obs = F.observed_range(snaps)
+    assert sets[0].norm.vmin <= min(lo, obs[0]) and sets[0].norm.vmax == pytest.approx(obs[1])
     # labelled colourbars
     bars = {id(cs.colorbar): cs.colorbar for cs in sets if cs.colorbar is not None}
     assert bars

@@ -98,3 +98,44 @@ def to_cost(name: str, m: np.ndarray, v: np.ndarray) -> dict[str, np.ndarray]:
     with np.errstate(over="ignore"):
         mean = np.exp(m + 0.5 * v)
         return {"mean": mean, "std": np.sqrt(np.expm1(v)) * mean, "median": np.exp(m)}
+
+
+# The central band shown with a predicted cost: 90 % (the 5 % and 95 % quantiles). Under the log transform the
+# predicted cost is log-normal, whose mean and std are dominated by the right tail (a std of 3.9 on a mean of
+# 0.37 where every observed cost is below 0.1), so displays show its median and this band instead.
+BAND_LEVEL = 0.90
+
+
+def band(name: str, m: np.ndarray, v: np.ndarray, level: float = BAND_LEVEL) -> dict[str, np.ndarray]:
+    """The median and the central ``level`` band ``{"median", "lower", "upper"}`` (cost units) of the predicted
+    cost from the GP's latent mean ``m`` and variance ``v``: quantiles of N(m, v), mapped by exp under ``log``
+    (a monotone map keeps quantiles)."""
+    from scipy.stats import norm
+
+    m = np.asarray(m, dtype=float)
+    s = np.sqrt(np.maximum(np.asarray(v, dtype=float), 0.0))
+    z = float(norm.ppf(0.5 + level / 2.0))
+    lo, hi = m - z * s, m + z * s
+    if name == "identity":
+        return {"median": m, "lower": lo, "upper": hi}
+    with np.errstate(over="ignore"):
+        return {"median": np.exp(m), "lower": np.exp(lo), "upper": np.exp(np.minimum(hi, 700.0))}
+
+
+def band_of_moments(name: str, mean: float, std: float, level: float = BAND_LEVEL) -> tuple[float, float, float] | None:
+    """(median, lower, upper) of a predicted cost given in cost units as its (mean, std) (what a study stores in
+    ``info["predicted"]`` and a recommendation's ``mean`` / ``std``): the latent N(m, v) is recovered exactly,
+    for ``log`` from the log-normal moments, v = log(1 + std^2 / mean^2), m = log(mean) - v / 2. None when the
+    moments are not finite (or, for ``log``, the mean is not positive)."""
+    mean, std = float(mean), float(std)
+    if not (np.isfinite(mean) and np.isfinite(std)) or std < 0:
+        return None
+    if name == "identity":
+        m, v = mean, std * std
+    else:
+        if not mean > 0:
+            return None
+        v = float(np.log1p((std / mean) ** 2))
+        m = float(np.log(mean)) - v / 2.0
+    b = band(name, np.array(m), np.array(v), level)
+    return float(b["median"]), float(b["lower"]), float(b["upper"])

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from mfgait.bo.cost_transform import BAND_LEVEL, band_of_moments
 from mfgait.jsonsafe import to_jsonable
 from mfgait.study import Study
 from mfgait.study.model_view import ModelView
@@ -29,7 +30,10 @@ def model_view(study: Study) -> tuple[dict[str, Any], ModelView | None]:
     """The ``GET /api/model`` document (``kind`` is ``grid`` (2-D), ``slices`` (other d) or ``none``) and the
     study's :class:`~mfgait.study.model_view.ModelView` (``None`` without a model).
 
-    ``grid``: ``mean``, ``std`` (cost units) and ``p_fall`` (P_real(fall); None without a fall model) with
+    ``grid``: ``mean``, ``std`` (cost units), ``median`` and ``upper`` (the median and the upper end of the
+    central 90 % band, what the page colours: under the log transform mean and std lie far in the tail),
+    ``observed_range`` (the lowest and highest known real cost, else of all) and ``p_fall`` (P_real(fall);
+    None without a fall model) with
     ``p_fall_real``, the safe-set threshold of real experiments. Each point says whether its cost entered
     the cost model (``cost_known``: false for a trial whose runs all fell, in ``constraint`` mode)."""
     names = study.param_names
@@ -52,8 +56,15 @@ def model_view(study: Study) -> tuple[dict[str, Any], ModelView | None]:
     unknown = set(view.fallen)
     for p in points:
         p["cost_known"] = p["number"] not in unknown
-    out.update(recommendation=rec, transform=view.transform, hyperparameters=view.hyperparameters,
-               p_fall_real=view.p_fall_real)
+    known = [p["value"] for p in points if p["source"] == "real" and p["cost_known"] and p["value"] is not None]
+    known = known or [p["value"] for p in points if p["cost_known"] and p["value"] is not None]
+    rec_band = None
+    if rec and rec.get("mean") is not None:
+        rec_band = band_of_moments(view.transform, rec["mean"], rec.get("std") or 0.0)
+    out.update(recommendation=rec, recommendation_band=rec_band, transform=view.transform,
+               hyperparameters=view.hyperparameters, p_fall_real=view.p_fall_real,
+               observed_range=[float(min(known)), float(max(known))] if known else None,
+               band_level=BAND_LEVEL)
     d = len(names)
     if d == 2:
         gx = np.linspace(bounds[0, 0], bounds[0, 1], GRID)
@@ -61,9 +72,11 @@ def model_view(study: Study) -> tuple[dict[str, Any], ModelView | None]:
         XX, YY = np.meshgrid(gx, gy)  # row i: y = gy[i]
         P = np.column_stack([XX.ravel(), YY.ravel()])
         c = view.cost(P, "real")
+        b = view.band(P, "real")
         pf = view.p_fall(P)
         out.update(kind="grid", x=gx.tolist(), y=gy.tolist(), mean=c["mean"].reshape(GRID, GRID).tolist(),
-                   std=c["std"].reshape(GRID, GRID).tolist(),
+                   std=c["std"].reshape(GRID, GRID).tolist(), median=b["median"].reshape(GRID, GRID).tolist(),
+                   upper=b["upper"].reshape(GRID, GRID).tolist(),
                    p_fall=None if pf is None else np.asarray(pf).reshape(GRID, GRID).tolist(),
                    safe_boundary=[] if pf is None else _level_lines(gx, gy, np.asarray(pf).reshape(GRID, GRID),
                                                                    float(view.p_fall_real)))
@@ -77,7 +90,9 @@ def model_view(study: Study) -> tuple[dict[str, Any], ModelView | None]:
             c = view.cost(P, "real")
             cs = view.cost(P, "sim") if "sim" in study.sources else None
             pf = view.p_fall(P)
+            b = view.band(P, "real")
             slices.append({"name": n, "x": g.tolist(), "mean": c["mean"].tolist(), "std": c["std"].tolist(),
+                           "median": b["median"].tolist(), "lower": b["lower"].tolist(), "upper": b["upper"].tolist(),
                            "sim_mean": None if cs is None else cs["mean"].tolist(),
                            "p_fall": None if pf is None else np.asarray(pf).tolist()})
         out.update(kind="slices", center=center.tolist(), slices=slices)
@@ -122,6 +137,7 @@ def predict(view: ModelView, study: Study, params: dict[str, float]) -> dict[str
         if src in study.sources:
             c = view.cost(x, src)
             out[src] = [float(c["mean"][0]), float(c["std"][0])]
+            out[f"{src}_band"] = band_of_moments(view.transform, out[src][0], out[src][1])
     pf = view.p_fall(x)
     out["p_fall"] = None if pf is None else float(pf[0])
     return out

@@ -20,6 +20,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from mfgait import interrupts
+from mfgait.bo.cost_transform import band_of_moments
 from mfgait.bo.fall_calibration import FallCalibration
 from mfgait.bo.fall_calibration import check as check_fall_calibration
 from mfgait.errors import AbortRequested, ConfigError, MfgaitError, RepeatedFailures
@@ -188,6 +189,9 @@ class Learner:
     def real_request(self, trial: Trial) -> RealRequest:
         """What the real backend is given for ``trial``: its gains and protocol, the GP's predictions."""
         seed = trial_seed(self.cfg.seed, REAL_STREAM, trial.number)
+        pred_real = _stored_prediction(trial, "real") or self.predict(trial.params, 1)
+        pred_sim = (_stored_prediction(trial, "sim") or self.predict(trial.params, 0)) \
+            if "sim" in self.study.sources else None
         return RealRequest(
             number=trial.number,
             params=dict(trial.params),
@@ -196,9 +200,10 @@ class Learner:
             seed=seed,
             disturbance=self.cfg.protocol.draw(seed),
             protocol=protocol(self.cfg),
-            predicted_real=_stored_prediction(trial, "real") or self.predict(trial.params, 1),
-            predicted_sim=(_stored_prediction(trial, "sim") or self.predict(trial.params, 0))
-            if "sim" in self.study.sources else None,
+            predicted_real=pred_real,
+            predicted_sim=pred_sim,
+            predicted_real_band=self.band(pred_real),
+            predicted_sim_band=self.band(pred_sim),
             p_fall=trial.info.get("p_fall"),
             fall_check=None if (cal := real_fall_calibration(self.study)) is None else cal.to_dict(),
             fall_budget=trial.info.get("fall_budget") and {k: v for k, v in trial.info["fall_budget"].items()
@@ -272,6 +277,20 @@ class Learner:
         except (ValueError, np.linalg.LinAlgError):
             return None
         return float(pred["mean"][0]), float(pred["std"][0])
+
+    def band(self, pred: tuple[float, float] | None) -> tuple[float, float, float] | None:
+        """A (mean, std) prediction in cost units as (median, lower, upper) of its central 90 % band under the
+        study's cost transform (:func:`mfgait.bo.cost_transform.band_of_moments`)."""
+        if pred is None:
+            return None
+        return band_of_moments(str(self.study.options.get("transform", "identity")), *pred)
+
+    def rec_text(self, rec: dict) -> str:
+        """A recommendation's predicted real cost: its median and 90 % band (or mean +- std without a band)."""
+        b = None if rec.get("mean") is None else self.band((rec["mean"], rec.get("std") or 0.0))
+        if b is not None:
+            return f"{b[0]:.4g} (90 % band {b[1]:.4g} to {b[2]:.4g})"
+        return f"{rec['mean']:.3f} +- {rec.get('std') or 0.0:.2f}"
 
     def n_real(self) -> int:
         """Real experiments made (complete or excluded: what ``max_real`` counts)."""
@@ -358,8 +377,8 @@ class Learner:
         rec = t.info.get("recommendation") or {}
         if rec.get("x") is not None and rec.get("mean") is not None:
             rx = "[" + ", ".join(f"{v:.3f}" for v in rec["x"]) + "]"
-            rtxt = f"{rx} -> {rec['mean']:.3f} +- {rec.get('std') or 0.0:.2f}"
-        elif rec.get("mean") is None and (best := self.study.best_real()) is not None:
+            rtxt = f"{rx} -> {self.rec_text(rec)}"
+        elif self.study.method == "random" and (best := self.study.best_real()) is not None:
             # no model (Random Search): the recommendation is the best observed real trial, including this row's
             # (the proposal's stored one was made before this trial was told)
             rx = "[" + ", ".join(f"{v:.3f}" for v in best.params.values()) + "]"
@@ -433,8 +452,7 @@ class Learner:
         rec = sm.recommendation
         if rec and rec.get("x") is not None:
             xs = ", ".join(f"{n}={v:.4f}" for n, v in zip(names, rec["x"], strict=True))
-            pred = f" (predicted real cost {rec['mean']:.3f} +- {rec.get('std') or 0.0:.2f})" if rec.get(
-                "mean") is not None else ""
+            pred = f" (predicted real cost {self.rec_text(rec)})" if rec.get("mean") is not None else ""
             self.say(f"  recommendation: {xs}{pred}")
         if sm.no_real_reason:
             self.say(f"  no real trial: {sm.no_real_reason}")

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.collections import Collection, LineCollection, PathCollection
-from matplotlib.colors import Normalize
+from matplotlib.colors import LogNorm, Normalize
 from matplotlib.container import Container
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
@@ -311,10 +311,11 @@ def _ticks3d(ax) -> None:
 def _surface(ax, snap: PosteriorSnapshot, real_only: bool, names: list[str], zlim,
              min_label: str = "minimum estimate") -> None:
     G0, G1 = np.meshgrid(snap.g0, snap.g1)
-    mean = snap.mean_real_only if real_only else snap.mean
-    lower = snap.lower_real_only if real_only else snap.lower
+    # the median (the mean under identity), clipped to the z range (the log-normal's tail is off the scale)
+    mean = np.clip(snap.center_real_only if real_only else snap.center, *zlim)
+    lower = np.clip(snap.lower_real_only if real_only else snap.lower, *zlim)
     ax.plot_surface(G0, G1, mean, color=MEAN_COLOR, alpha=0.45, linewidth=0, antialiased=True,
-                    label="posterior mean")
+                    label="posterior mean" if snap.transform == "identity" else "posterior median (log-normal)")
     ax.plot_wireframe(G0, G1, lower, color=LOWER_COLOR, linewidth=0.4, rstride=3, cstride=3,
                       label="mean - 2 std" if snap.transform == "identity" else "2.3% quantile (log-normal)")
     sim = snap.delta == 0
@@ -371,20 +372,64 @@ def _draw_falls_2d(ax, snap: PosteriorSnapshot, s: float = 30) -> None:
                     label="fell (cost unknown)")
 
 
+def observed_range(snaps: list[PosteriorSnapshot]) -> tuple[float, float] | None:
+    """The lowest and highest observed cost (the cost data of all snapshots), None without data."""
+    ys = [s.y for s in snaps if len(s.y)]
+    if not ys:
+        return None
+    y = np.concatenate(ys)
+    return float(y.min()), float(y.max())
+
+
 def _zlim(snaps: list[PosteriorSnapshot]) -> tuple[float, float]:
+    """The z range of the 3-D panels: the lower quantiles, the observations, and the medians up to twice the
+    highest observed cost (the log-normal's tail above that is clipped, not drawn off the scale)."""
+    obs = observed_range(snaps)
     lo = min(min(s.lower.min(), s.lower_real_only.min(), s.y.min() if len(s.y) else np.inf) for s in snaps)
-    hi = max(max(s.mean.max(), s.mean_real_only.max(), s.y.max() if len(s.y) else -np.inf) for s in snaps)
+    hi = max(max(s.center.max(), s.center_real_only.max(), s.y.max() if len(s.y) else -np.inf) for s in snaps)
+    if obs is not None:
+        hi = min(hi, 2.0 * obs[1]) if obs[1] > 0 else hi
+        hi = max(hi, obs[1])
     pad = 0.05 * (hi - lo if hi > lo else 1.0)
     return float(lo - pad), float(hi + pad)
 
 
-def mean_levels(snaps: list[PosteriorSnapshot], n: int = 14) -> np.ndarray:
-    """Round contour levels spanning the posterior means of all snapshots (one colour scale for all panels)."""
-    lo = float(min(s.mean.min() for s in snaps))
-    hi = float(max(s.mean.max() for s in snaps))
+def cost_scale(snaps: list[PosteriorSnapshot], n: int = 14) -> tuple[np.ndarray, Normalize, bool]:
+    """One colour scale for the posterior maps of all snapshots: (contour levels, norm, clipped above).
+
+    It runs from the lowest median (or observed cost) to the highest observed cost, so the observed range
+    fills the colours; medians above it are clipped to the top colour. Under the log transform the scale is
+    logarithmic (a log-normal's medians spread over decades)."""
+    obs = observed_range(snaps)
+    lo = float(min(s.center.min() for s in snaps))
+    hi = float(max(s.center.max() for s in snaps))
+    clipped = False
+    if obs is not None:
+        lo = min(lo, obs[0])
+        clipped = hi > obs[1]
+        hi = obs[1] if obs[1] > lo else hi
     if not hi > lo:
         hi = lo + 1e-9 + 1e-6 * abs(lo)
-    return MaxNLocator(n).tick_values(lo, hi)
+    if all(s.transform == "log" for s in snaps) and lo > 0:
+        return np.geomspace(lo, hi, n + 1), LogNorm(vmin=lo, vmax=hi), clipped
+    levels = MaxNLocator(n).tick_values(lo, hi)
+    levels = levels[(levels >= lo - 1e-12 * abs(lo)) & (levels <= hi + 1e-12 * abs(hi))]
+    if levels.size < 2 or levels[0] > lo or levels[-1] < hi:
+        levels = np.unique(np.concatenate([[lo], levels, [hi]]))
+    return levels, Normalize(vmin=float(levels[0]), vmax=float(levels[-1])), clipped
+
+
+def mean_levels(snaps: list[PosteriorSnapshot], n: int = 14) -> np.ndarray:
+    """The contour levels of :func:`cost_scale`."""
+    return cost_scale(snaps, n)[0]
+
+
+def _mark_observed(cb, snaps: list[PosteriorSnapshot]) -> None:
+    """The observed cost range as two black lines on a colour bar."""
+    obs = observed_range(snaps)
+    if obs is not None:
+        for v in obs:
+            cb.ax.axhline(v, color="k", lw=1.2)
 
 
 def _min_label(snap: PosteriorSnapshot) -> str:
@@ -405,6 +450,13 @@ def _first_drawn(axes) -> list:
     return list(out.values())
 
 
+def _scale_label(snaps: list[PosteriorSnapshot], clipped: bool) -> str:
+    log = all(s.transform == "log" for s in snaps)
+    text = "posterior median of the real cost (log scale)" if log else "posterior mean of the real cost"
+    text += "; black lines: observed range"
+    return text + (", above it clipped" if clipped else "")
+
+
 def draw_posterior_sequence(data: StudyData, snaps: list[PosteriorSnapshot]) -> Figure:
     """Fig. 6.4 / 6.5: queries (top), the GP posterior used (middle), the posterior without sim data (bottom).
 
@@ -415,8 +467,7 @@ def draw_posterior_sequence(data: StudyData, snaps: list[PosteriorSnapshot]) -> 
     fig = new_figure((3.4 * n + 1.0, 10.5), layout="constrained")
     fig.get_layout_engine().set(h_pad=0.06, w_pad=0.06, hspace=0.04, wspace=0.04)
     zlim = _zlim(snaps)
-    levels = mean_levels(snaps)
-    norm = Normalize(vmin=float(levels[0]), vmax=float(levels[-1]))
+    levels, norm, clipped = cost_scale(snaps)
     names = data.param_names
     top: list = []
     cs = None
@@ -424,7 +475,8 @@ def draw_posterior_sequence(data: StudyData, snaps: list[PosteriorSnapshot]) -> 
         ax = fig.add_subplot(3, n, j + 1, sharex=top[0] if top else None, sharey=top[0] if top else None)
         top.append(ax)
         G0, G1 = np.meshgrid(snap.g0, snap.g1)
-        cs = ax.contourf(G0, G1, snap.mean, levels=levels, norm=norm, cmap="Purples_r", alpha=0.7)
+        cs = ax.contourf(G0, G1, np.clip(snap.center, levels[0], levels[-1]), levels=levels, norm=norm,
+                         cmap="Purples_r", alpha=0.7)
         sim, real = snap.delta == 0, snap.delta == 1
         if sim.any():
             ax.scatter(snap.X[sim, 0], snap.X[sim, 1], color=SIM_COLOR, s=10, label="simulation")
@@ -447,7 +499,8 @@ def draw_posterior_sequence(data: StudyData, snaps: list[PosteriorSnapshot]) -> 
         else:
             ax.tick_params(labelleft=False)
         ax.tick_params(labelsize=6)
-    cb = fig.colorbar(cs, ax=top, label="posterior mean of the real cost", fraction=0.025, pad=0.01, aspect=25)
+    cb = fig.colorbar(cs, ax=top, label=_scale_label(snaps, clipped), fraction=0.025, pad=0.01, aspect=25)
+    _mark_observed(cb, snaps)
     cb.ax.tick_params(labelsize=6)
     cb.ax.yaxis.label.set_size(7)
     row3d: list = []
@@ -480,8 +533,15 @@ def draw_posterior_final(data: StudyData, snap: PosteriorSnapshot) -> Figure:
     drawn_legend(ax, fontsize=7, loc="upper left")
     ax2 = fig.add_subplot(1, 2, 2)
     G0, G1 = np.meshgrid(snap.g0, snap.g1)
-    cs = ax2.contourf(G0, G1, snap.mean, levels=18, cmap="Purples_r")
-    std = ax2.contour(G0, G1, snap.std, levels=6, colors="0.3", linewidths=0.6)
+    levels, norm, clipped = cost_scale([snap], 18)
+    cs = ax2.contourf(G0, G1, np.clip(snap.center, levels[0], levels[-1]), levels=levels, norm=norm,
+                      cmap="Purples_r")
+    if snap.transform == "identity":
+        spread, what = snap.std, "std"
+    else:  # the log-normal's std is dominated by its tail: the band's relative width upper / median instead
+        spread, what = np.exp(1.6448536269514722 * np.log(np.maximum(snap.center, 1e-300) /
+                                                          np.maximum(snap.lower, 1e-300)) / 2.0), "upper/median"
+    std = ax2.contour(G0, G1, spread, levels=6, colors="0.3", linewidths=0.6)
     ax2.clabel(std, fontsize=6, fmt="%.2g")
     sim, real = snap.delta == 0, snap.delta == 1
     if sim.any():
@@ -491,10 +551,13 @@ def draw_posterior_final(data: StudyData, snap: PosteriorSnapshot) -> Figure:
     _draw_falls_2d(ax2, snap, 45)
     xm = snap.recommendation if snap.recommendation is not None else snap.argmin
     ax2.scatter([xm[0]], [xm[1]], color=MIN_COLOR, s=90, marker="*", edgecolor="k", label=_min_label(snap))
-    fig.colorbar(cs, ax=ax2, label="posterior mean of the real cost")
+    cb = fig.colorbar(cs, ax=ax2, label=_scale_label([snap], clipped))
+    _mark_observed(cb, [snap])
     ax2.set_xlabel(data.param_names[0])
     ax2.set_ylabel(data.param_names[1])
-    ax2.set_title("posterior mean (colour) and std (labelled grey contours)", fontsize=9)
+    centre = "mean" if snap.transform == "identity" else "median"
+    ax2.set_title(f"posterior {centre} (colour) and {what} of its 90 % band (labelled grey contours)"
+                  if what != "std" else "posterior mean (colour) and std (labelled grey contours)", fontsize=9)
     drawn_legend(ax2, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.11), ncols=3)
     return fig
 

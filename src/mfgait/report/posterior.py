@@ -47,6 +47,18 @@ class PosteriorSnapshot:
     view: Any = None  # the mfgait.study.model_view.ModelView the surfaces were computed from
     lower_bound: np.ndarray | None = None  # (n1, n0) lower 2.3 % quantile (mfgait.study.model_view.lower_bound)
     lower_bound_real_only: np.ndarray | None = None
+    median: np.ndarray | None = None  # (n1, n0) posterior median of the real cost (= mean under identity)
+    median_real_only: np.ndarray | None = None
+
+    @property
+    def center(self) -> np.ndarray:
+        """What the figures draw as the predicted cost: the median (the log-normal's mean lies far in its tail
+        under the log transform; both are the mean under identity)."""
+        return self.mean if self.median is None else self.median
+
+    @property
+    def center_real_only(self) -> np.ndarray:
+        return self.mean_real_only if self.median_real_only is None else self.median_real_only
 
     @property
     def lower(self) -> np.ndarray:
@@ -150,4 +162,6 @@ def posterior_snapshot(data: StudyData, iteration: int, resolution: int = 35) ->
         view=view,
         lower_bound=view.lower(grid, "real").reshape(shape),
         lower_bound_real_only=lower_bound(real_only, grid, 1.0).reshape(shape),
+        median=c["median"].reshape(shape),
+        median_real_only=cr["median"].reshape(shape),
     )

@@ -16,7 +16,10 @@ class RealRequest:
 
     params: the learned gains; gains: the full gain set (fixed plus learned).
     predicted_real / predicted_sim: the GP's (mean, std) of the source costs at ``params``
-    (``None`` when no model prediction exists, e.g. for Random Search).
+    (``None`` when no model prediction exists, e.g. for Random Search); predicted_real_band /
+    predicted_sim_band: the same prediction as (median, lower, upper) of its central 90 % band
+    (:func:`mfgait.bo.cost_transform.band_of_moments`), what the operator is shown (under the log transform
+    the mean and std of a log-normal lie far in its tail).
     """
 
     number: int
@@ -27,6 +30,8 @@ class RealRequest:
     protocol: dict[str, float] = field(default_factory=dict)
     predicted_real: tuple[float, float] | None = None
     predicted_sim: tuple[float, float] | None = None
+    predicted_real_band: tuple[float, float, float] | None = None
+    predicted_sim_band: tuple[float, float, float] | None = None
     penalty: float = 0.0
     n_real_done: int = 0
     max_real: int | None = None

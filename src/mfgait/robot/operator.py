@@ -183,6 +183,7 @@ class OperatorConsole:
             shown = {
                 "params": dict(request.params), "gains": dict(request.gains), "plane": request.plane,
                 "predicted_real": request.predicted_real, "predicted_sim": request.predicted_sim,
+                "predicted_real_band": request.predicted_real_band, "predicted_sim_band": request.predicted_sim_band,
                 "penalty": request.penalty, "j_max": self.j_max() if self.j_max is not None else None,
                 "n_real_done": request.n_real_done, "max_real": request.max_real, "protocol": request.protocol,
                 "title": request.title, "p_fall": getattr(request, "p_fall", None),
@@ -233,7 +234,7 @@ class OperatorConsole:
             pen = self.penalty_of(edited) if self.penalty_of is not None else request.penalty
             # the model's predictions were for the proposed gains: not shown for the edited ones
             request = dataclasses.replace(request, params=edited, gains=gains, penalty=pen, predicted_real=None,
-                                          predicted_sim=None)
+                                          predicted_sim=None, predicted_real_band=None, predicted_sim_band=None)
             self._say("  gains edited on the dashboard: "
                       + ", ".join(f"{k} = {v:.6g}" for k, v in edited.items()))
         self._publish("triggered", request)
@@ -294,7 +295,7 @@ class OperatorConsole:
         others = {k: v for k, v in r.gains.items() if k not in r.params}
         if others:
             self._say("  fixed gains: " + ", ".join(f"{k}={v:g}" for k, v in others.items()))
-        self._say(f"  predicted real cost: {_fmt_pred(r.predicted_real)}")
+        self._say(f"  predicted real cost: {_fmt_pred(r.predicted_real, r.predicted_real_band)}")
         if r.p_fall is not None:
             self._say(f"  predicted fall probability: {r.p_fall:.3f}")
         fc = getattr(r, "fall_check", None)
@@ -307,7 +308,7 @@ class OperatorConsole:
         fb = getattr(r, "fall_budget", None)
         if fb:
             self._say("  " + budget_text(fb))
-        self._say(f"  simulated cost there: {_fmt_pred(r.predicted_sim)}")
+        self._say(f"  simulated cost there: {_fmt_pred(r.predicted_sim, r.predicted_sim_band)}")
         if r.protocol:
             self._say("  protocol: " + ", ".join(f"{k} {v:g} s" for k, v in r.protocol.items()))
         dist = getattr(r, "disturbance", None)
@@ -447,7 +448,15 @@ def budget_text(fb: dict) -> str:
     return txt
 
 
-def _fmt_pred(pred: tuple[float, float] | None) -> str:
+def fmt_band(band: tuple[float, float, float]) -> str:
+    """A predicted cost as its median and central 90 % band."""
+    median, lo, hi = band
+    return f"{median:.4g} (90 % band {lo:.4g} to {hi:.4g})"
+
+
+def _fmt_pred(pred: tuple[float, float] | None, band: tuple[float, float, float] | None = None) -> str:
+    if band is not None:
+        return fmt_band(band)
     if pred is None:
         return "n/a (no model prediction)"
     mean, std = pred

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mfgait.bo import FallData, ModelSpec
+from mfgait.bo.cost_transform import band as cost_band
 from mfgait.bo.methods import Models, Problem
 from mfgait.study.history import has_cost, model_data
 from mfgait.study.trial import Trial, TrialState
@@ -84,6 +85,13 @@ class ModelView:
         """Predicted cost of ``source`` at the rows of P in cost units: ``mean``, ``std``, ``median``
         (:func:`mfgait.bo.cost_transform.to_cost`)."""
         return self.models.cost(np.atleast_2d(np.asarray(P, dtype=float)), 1.0 if source == "real" else 0.0)
+
+    def band(self, P: np.ndarray, source: str = "real") -> dict[str, np.ndarray]:
+        """Median and central 90 % band (``median``, ``lower``, ``upper``, cost units) of the predicted cost of
+        ``source`` at the rows of P (:func:`mfgait.bo.cost_transform.band`)."""
+        P = np.atleast_2d(np.asarray(P, dtype=float))
+        m, v = self.models.gp.predict(P, np.full(P.shape[0], 1.0 if source == "real" else 0.0))
+        return cost_band(self.transform, m, v)
 
     def lower(self, P: np.ndarray, source: str = "real") -> np.ndarray:
         """The lower 2.3 % quantile of the predicted cost (:func:`lower_bound`)."""

@@ -39,6 +39,9 @@ function fmt(v, d = 4) {
   return Number(v.toPrecision(d)).toString();
 }
 function pm(pair) { return pair ? `${fmt(pair[0])} ± ${fmt(pair[1], 3)}` : "n/a"; }
+// a predicted cost as its median and central 90 % band (under the log transform the mean and std of the
+// log-normal lie far in its tail); the mean ± std only where no band is given
+function pmb(band, pair) { return band ? `${fmt(band[0])} (90 % band ${fmt(band[1], 3)} to ${fmt(band[2], 3)})` : pm(pair); }
 function secs(v) { return v === null || v === undefined ? "–" : (v < 60 ? `${v.toFixed(1)} s` : `${(v / 60).toFixed(1)} min`); }
 async function api(path, opts = {}) {
   const headers = Object.assign({}, opts.headers || {});
@@ -184,13 +187,13 @@ function renderOperator() {
 }
 
 function predictionTable(req) {
-  const rows = [["predicted real cost", pm(req.predicted_real)], ["simulated cost there", pm(req.predicted_sim)],
+  const rows = [["predicted real cost", pmb(req.predicted_real_band, req.predicted_real)], ["simulated cost there", pmb(req.predicted_sim_band, req.predicted_sim)],
     ["penalty ν", fmt(req.penalty)]];
   if (!req.predicted_real && req.params) {  // edited gains: the backend's prediction was for the proposed ones
     rows[0][1] = rows[1][1] = "…";
     api("api/predict", { method: "POST", json: { params: req.params } }).then(r => {
       const cells = document.querySelectorAll("#op-pred td");
-      if (cells.length > 1) { cells[0].textContent = pm(r.real); cells[1].textContent = r.sim ? pm(r.sim) : "n/a"; }
+      if (cells.length > 1) { cells[0].textContent = pmb(r.real_band, r.real); cells[1].textContent = r.sim ? pmb(r.sim_band, r.sim) : "n/a"; }
     }).catch(() => {
       const cells = document.querySelectorAll("#op-pred td");
       if (cells.length > 1) { cells[0].textContent = "n/a"; cells[1].textContent = "n/a"; }
@@ -254,7 +257,7 @@ function onEdit(p, inputs, note) {
     for (const par of S.params) params[par.name] = Number(inputs[par.name].value);
     try {
       const r = await api("api/predict", { method: "POST", json: { params } });
-      note.textContent = `at the edited gains: predicted real cost ${pm(r.real)}` + (r.sim ? `, simulated ${pm(r.sim)}` : "") +
+      note.textContent = `at the edited gains: predicted real cost ${pmb(r.real_band, r.real)}` + (r.sim ? `, simulated ${pmb(r.sim_band, r.sim)}` : "") +
         (r.p_fall !== null && r.p_fall !== undefined ? `, P_real(fall) ${fmt(r.p_fall, 3)}` : "");
     } catch (e) { note.textContent = "edited gains: " + e.message; }
   }, 300);
@@ -333,10 +336,15 @@ function viridis(t) {
   return `rgb(${rgb.join(",")})`;
 }
 
-function heatmap(title, grid, xs, ys, names, points, rec, pend, safe) {
+// scale (optional): {lo, hi, log, observed: [a, b]}: colours from lo to hi, values outside clipped to the end
+// colours, a log mapping when log; the observed cost range is marked on the colour bar
+function heatmap(title, grid, xs, ys, names, points, rec, pend, safe, scale) {
   const W = 330, H = 300, pad = { l: 42, r: 54, t: 8, b: 34 };
   const pw = W - pad.l - pad.r, ph = H - pad.t - pad.b;
-  const flat = grid.flat(); const lo = Math.min(...flat), hi = Math.max(...flat);
+  const flat = grid.flat().filter(Number.isFinite);
+  const lo = scale ? scale.lo : Math.min(...flat), hi = scale ? scale.hi : Math.max(...flat);
+  const useLog = !!(scale && scale.log && lo > 0);
+  const unit = v => { const f = useLog ? (Math.log(v) - Math.log(lo)) / (Math.log(hi) - Math.log(lo)) : (v - lo) / (hi - lo); return hi > lo ? Math.max(0, Math.min(1, f)) : 0.5; };
   const root = svg("svg", { viewBox: `0 0 ${W} ${H}`, class: "heat" });
   const nx = xs.length, ny = ys.length, cw = pw / nx, chh = ph / ny;
   const X = v => pad.l + pw * (v - xs[0]) / (xs[nx - 1] - xs[0]);
@@ -344,7 +352,7 @@ function heatmap(title, grid, xs, ys, names, points, rec, pend, safe) {
   const g = svg("g", {});
   for (let i = 0; i < ny; i++) for (let j = 0; j < nx; j++) {
     g.append(svg("rect", { x: (pad.l + j * cw).toFixed(2), y: (pad.t + (ny - 1 - i) * chh).toFixed(2), width: (cw + 0.6).toFixed(2),
-      height: (chh + 0.6).toFixed(2), fill: viridis(hi > lo ? (grid[i][j] - lo) / (hi - lo) : 0.5) }));
+      height: (chh + 0.6).toFixed(2), fill: viridis(unit(grid[i][j])) }));
   }
   root.append(g);
   const tick = (a) => [a[0], a[(a.length - 1) / 2 | 0], a[a.length - 1]];
@@ -366,24 +374,36 @@ function heatmap(title, grid, xs, ys, names, points, rec, pend, safe) {
   // colour bar
   const bx = W - pad.r + 10, steps = 30;
   for (let k = 0; k < steps; k++) root.append(svg("rect", { x: bx, y: pad.t + ph * (1 - (k + 1) / steps), width: 10, height: ph / steps + 0.5, fill: viridis((k + 0.5) / steps) }));
-  root.append(svg("text", { x: bx + 13, y: pad.t + 8, "font-size": 9 }, fmt(hi, 3)));
-  root.append(svg("text", { x: bx + 13, y: pad.t + ph, "font-size": 9 }, fmt(lo, 3)));
+  const clipped = flat.some(v => v > hi);
+  root.append(svg("text", { x: bx + 13, y: pad.t + 8, "font-size": 9, class: "scale-hi" }, (clipped ? "≥" : "") + fmt(hi, 3)));
+  root.append(svg("text", { x: bx + 13, y: pad.t + ph, "font-size": 9, class: "scale-lo" }, fmt(lo, 3)));
+  if (scale && scale.observed) {  // the observed cost range on the colour bar
+    const yOf = v => pad.t + ph * (1 - unit(v));
+    const [a, b] = scale.observed;
+    root.append(svg("line", { x1: bx - 3, x2: bx - 3, y1: yOf(b), y2: yOf(a), stroke: "#000", "stroke-width": 2, class: "observed-range" },
+      svg("title", {}, `observed real costs ${fmt(a, 3)} to ${fmt(b, 3)}`)));
+  }
   return el("figure", {}, root, el("figcaption", {}, title));
 }
 
 function slicePlot(sl, center, idx) {
   const W = 330, H = 200, pad = { l: 46, r: 10, t: 8, b: 34 };
-  const lo = Math.min(...sl.mean.map((m, i) => m - 2 * sl.std[i]), ...(sl.sim_mean || []));
-  const hi = Math.max(...sl.mean.map((m, i) => m + 2 * sl.std[i]), ...(sl.sim_mean || []));
+  const mid = sl.median || sl.mean;
+  const dnv = sl.lower || sl.mean.map((m, i) => m - 2 * sl.std[i]), upv = sl.upper || sl.mean.map((m, i) => m + 2 * sl.std[i]);
+  const obs = M && M.observed_range;
+  const lo = Math.min(...dnv, ...(sl.sim_mean || []));
+  // the band's upper end can lie far above every observation (log-normal tail): the axis stops at twice the
+  // highest observed cost or the highest median, and the band is clipped there
+  const hi = Math.min(Math.max(...upv, ...(sl.sim_mean || [])), Math.max(...mid, ...(obs ? [2 * obs[1]] : [])));
   const x0 = sl.x[0], x1 = sl.x[sl.x.length - 1];
   const X = v => pad.l + (W - pad.l - pad.r) * (v - x0) / (x1 - x0);
-  const Y = v => pad.t + (H - pad.t - pad.b) * (hi - v) / (hi - lo || 1);
+  const Y = v => pad.t + (H - pad.t - pad.b) * (hi - Math.min(v, hi)) / (hi - lo || 1);
   const root = svg("svg", { viewBox: `0 0 ${W} ${H}` });
   axes(root, 0, 0, 0, 0, [x0, (x0 + x1) / 2, x1].map(v => ({ px: X(v), label: fmt(v, 3) })), [lo, (lo + hi) / 2, hi].map(v => ({ px: Y(v), label: fmt(v, 3) })), W, H, pad);
-  const up = sl.x.map((x, i) => `${X(x).toFixed(1)},${Y(sl.mean[i] + 2 * sl.std[i]).toFixed(1)}`);
-  const dn = sl.x.map((x, i) => `${X(x).toFixed(1)},${Y(sl.mean[i] - 2 * sl.std[i]).toFixed(1)}`).reverse();
+  const up = sl.x.map((x, i) => `${X(x).toFixed(1)},${Y(upv[i]).toFixed(1)}`);
+  const dn = sl.x.map((x, i) => `${X(x).toFixed(1)},${Y(dnv[i]).toFixed(1)}`).reverse();
   root.append(svg("polygon", { points: up.concat(dn).join(" "), fill: "rgba(224,112,27,0.2)" }));
-  root.append(svg("polyline", { points: sl.x.map((x, i) => `${X(x).toFixed(1)},${Y(sl.mean[i]).toFixed(1)}`).join(" "), fill: "none", stroke: "#e0701b", "stroke-width": 2 }));
+  root.append(svg("polyline", { points: sl.x.map((x, i) => `${X(x).toFixed(1)},${Y(mid[i]).toFixed(1)}`).join(" "), fill: "none", stroke: "#e0701b", "stroke-width": 2 }));
   if (sl.sim_mean) root.append(svg("polyline", { points: sl.x.map((x, i) => `${X(x).toFixed(1)},${Y(sl.sim_mean[i]).toFixed(1)}`).join(" "), fill: "none", stroke: "#2f7fc1", "stroke-dasharray": "4 3" }));
   root.append(svg("line", { x1: X(center[idx]), x2: X(center[idx]), y1: pad.t, y2: H - pad.b, stroke: "#c92a2a", "stroke-dasharray": "2 2" }));
   root.append(svg("text", { x: pad.l + (W - pad.l - pad.r) / 2, y: H - 4, "text-anchor": "middle", "font-size": 11 }, sl.name));
@@ -398,15 +418,22 @@ function renderModel() {
   const pend = pendingReal();
   const pendX = pend ? M.names.map(n => pendingParams(pend)[n]) : null;
   if (M.kind === "grid") {
-    const plots = [heatmap("posterior mean of the real cost", M.mean, M.x, M.y, M.names, M.points, rec && rec.x, pendX, M.safe_boundary),
-      heatmap("posterior std of the real cost", M.std, M.x, M.y, M.names, M.points, rec && rec.x, pendX, M.safe_boundary)];
+    // one colour scale for both cost panels: up to the highest observed cost (above it clipped), log under the
+    // log transform; the median and the band's upper end, not the log-normal's mean and std (far in its tail)
+    const med = M.median || M.mean, up = M.upper || M.std;
+    const obs = M.observed_range;
+    const flat = med.flat().filter(Number.isFinite);
+    const scale = { lo: Math.min(...flat, ...(obs ? [obs[0]] : [])), hi: obs ? obs[1] : Math.max(...flat), log: M.transform === "log", observed: obs };
+    const how = (scale.log ? "log colour scale" : "colour scale") + (obs ? ", clipped at the highest observed cost (bar: observed range)" : "");
+    const plots = [heatmap(`posterior median of the real cost (${how})`, med, M.x, M.y, M.names, M.points, rec && rec.x, pendX, M.safe_boundary, scale),
+      heatmap(`upper end of its 90 % band (same scale)`, up, M.x, M.y, M.names, M.points, rec && rec.x, pendX, M.safe_boundary, scale)];
     if (M.p_fall) plots.push(heatmap("P_real(fall) of the fall model", M.p_fall, M.x, M.y, M.names, M.points, rec && rec.x, pendX, M.safe_boundary));
     box.replaceChildren(...plots);
     legend.textContent = `${M.n_history} observations · ○ simulation · ■ real (red: fell) · ☆ recommendation · dashed ring: pending real trial` +
       (M.p_fall ? ` · dashed orange: safe-set boundary P_real(fall) = ${fmt(M.p_fall_real, 3)} (real experiments only inside)` : "");
   } else if (M.kind === "slices") {
     box.replaceChildren(...M.slices.map((sl, i) => slicePlot(sl, M.center, i)));
-    legend.textContent = `${M.n_history} observations · real-cost mean ± 2 std (orange), simulated-cost mean (blue, dashed), through the recommendation (red)`;
+    legend.textContent = `${M.n_history} observations · real-cost median and its 90 % band (orange), simulated-cost mean (blue, dashed), through the recommendation (red)`;
   } else {
     box.replaceChildren(el("p", { class: "muted" }, M.reason || "no model"));
     legend.textContent = "";
@@ -414,7 +441,7 @@ function renderModel() {
   const r = document.getElementById("recommendation");
   if (!rec || !rec.x) { r.replaceChildren(el("p", { class: "muted" }, "no recommendation yet")); return; }
   const rows = M.names.map((n, i) => el("tr", {}, el("th", {}, n), el("td", { class: "num", id: `rec-${i}` }, fmt(rec.x[i], 5))));
-  rows.push(el("tr", {}, el("th", {}, "predicted real cost"), el("td", { class: "num", id: "rec-mean" }, rec.mean !== null ? `${fmt(rec.mean)} ± ${fmt(rec.std, 3)}` : "n/a")));
+  rows.push(el("tr", {}, el("th", {}, "predicted real cost"), el("td", { class: "num", id: "rec-mean" }, rec.mean !== null ? pmb(M.recommendation_band, [rec.mean, rec.std]) : "n/a")));
   if (rec.p_fall !== undefined && rec.p_fall !== null) rows.push(el("tr", {}, el("th", {}, "fall risk p_fall"), el("td", { class: "num" }, fmt(rec.p_fall, 3))));
   if (rec.best_observed_y !== null && rec.best_observed_y !== undefined) rows.push(el("tr", {}, el("th", {}, "best observed real cost"), el("td", { class: "num" }, fmt(rec.best_observed_y))));
   r.replaceChildren(el("table", { class: "pred" }, ...rows));
