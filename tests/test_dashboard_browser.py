@@ -232,8 +232,9 @@ def _run_the_operator(page, db: Path, shots: Path, proc, out: Path) -> None:
     page.wait_for_function("!document.querySelector('#op-pred td').textContent.includes('…')")
     shown = page.inner_text("#op-pred td >> nth=0")  # the model's prediction at the edited gains
     with Study.load(db) as s:  # the study's own model now (mfgait.study.model_view)
-        mu = s.model_after(None).cost(np.array([0.5, 0.25]), "real")["mean"]
-    assert shown.startswith(f"{float(f'{float(mu[0]):.4g}'):g} ±"), (shown, mu)
+        med = s.model_after(None).band(np.array([0.5, 0.25]), "real")["median"]
+    # the median and central 90 % band (under the log transform the log-normal's mean lies in its tail)
+    assert shown.startswith(f"{float(f'{float(med[0]):.4g}'):g} (90 % band "), (shown, med)
 
     # 5) report a fall: the edited gains are a new real trial, the proposed one is abandoned
     page.click("#op-fall")

@@ -278,7 +278,8 @@ def test_dashboard_shows_the_median_band_and_the_observed_range(mfes_to_the_robo
         t = next(t for t in s.trials if t.source == "real")
         mean, std = t.info["predicted"]["real"]
         view = s.model_after(None)
-    client = TestClient(create_app(db, None))
+    app = create_app(db, None)  # as the dashboard's own page talks to it (its address, its page token)
+    client = TestClient(app, base_url="http://127.0.0.1:8750", headers={"X-Mfgait-Token": app.page_token})
     m = client.get("/api/model").json()
     assert m["kind"] == "grid" and m["transform"] == "log"
     assert m["observed_range"] == [min(values), max(values)]
