@@ -13,12 +13,12 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.collections import Collection, LineCollection, PathCollection
-from matplotlib.colors import LogNorm, Normalize
 from matplotlib.container import Container
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.ticker import MaxNLocator
 
+from mfgait.report.cost_scale import cost_scale, mark_observed, observed_range, scale_label
 from mfgait.report.data import StudyData
 from mfgait.report.posterior import PosteriorSnapshot
 from mfgait.report.series import KLDSeries, running_best, sim_falls, trial_fell
@@ -372,15 +372,6 @@ def _draw_falls_2d(ax, snap: PosteriorSnapshot, s: float = 30) -> None:
                     label="fell (cost unknown)")
 
 
-def observed_range(snaps: list[PosteriorSnapshot]) -> tuple[float, float] | None:
-    """The lowest and highest observed cost (the cost data of all snapshots), None without data."""
-    ys = [s.y for s in snaps if len(s.y)]
-    if not ys:
-        return None
-    y = np.concatenate(ys)
-    return float(y.min()), float(y.max())
-
-
 def _zlim(snaps: list[PosteriorSnapshot]) -> tuple[float, float]:
     """The z range of the 3-D panels: the lower quantiles, the observations, and the medians up to twice the
     highest observed cost (the log-normal's tail above that is clipped, not drawn off the scale)."""
@@ -392,44 +383,6 @@ def _zlim(snaps: list[PosteriorSnapshot]) -> tuple[float, float]:
         hi = max(hi, obs[1])
     pad = 0.05 * (hi - lo if hi > lo else 1.0)
     return float(lo - pad), float(hi + pad)
-
-
-def cost_scale(snaps: list[PosteriorSnapshot], n: int = 14) -> tuple[np.ndarray, Normalize, bool]:
-    """One colour scale for the posterior maps of all snapshots: (contour levels, norm, clipped above).
-
-    It runs from the lowest median (or observed cost) to the highest observed cost, so the observed range
-    fills the colours; medians above it are clipped to the top colour. Under the log transform the scale is
-    logarithmic (a log-normal's medians spread over decades)."""
-    obs = observed_range(snaps)
-    lo = float(min(s.center.min() for s in snaps))
-    hi = float(max(s.center.max() for s in snaps))
-    clipped = False
-    if obs is not None:
-        lo = min(lo, obs[0])
-        clipped = hi > obs[1]
-        hi = obs[1] if obs[1] > lo else hi
-    if not hi > lo:
-        hi = lo + 1e-9 + 1e-6 * abs(lo)
-    if all(s.transform == "log" for s in snaps) and lo > 0:
-        return np.geomspace(lo, hi, n + 1), LogNorm(vmin=lo, vmax=hi), clipped
-    levels = MaxNLocator(n).tick_values(lo, hi)
-    levels = levels[(levels >= lo - 1e-12 * abs(lo)) & (levels <= hi + 1e-12 * abs(hi))]
-    if levels.size < 2 or levels[0] > lo or levels[-1] < hi:
-        levels = np.unique(np.concatenate([[lo], levels, [hi]]))
-    return levels, Normalize(vmin=float(levels[0]), vmax=float(levels[-1])), clipped
-
-
-def mean_levels(snaps: list[PosteriorSnapshot], n: int = 14) -> np.ndarray:
-    """The contour levels of :func:`cost_scale`."""
-    return cost_scale(snaps, n)[0]
-
-
-def _mark_observed(cb, snaps: list[PosteriorSnapshot]) -> None:
-    """The observed cost range as two black lines on a colour bar."""
-    obs = observed_range(snaps)
-    if obs is not None:
-        for v in obs:
-            cb.ax.axhline(v, color="k", lw=1.2)
 
 
 def _min_label(snap: PosteriorSnapshot) -> str:
@@ -448,13 +401,6 @@ def _first_drawn(axes) -> list:
             if lab not in out and has_data(h):
                 out[lab] = h
     return list(out.values())
-
-
-def _scale_label(snaps: list[PosteriorSnapshot], clipped: bool) -> str:
-    log = all(s.transform == "log" for s in snaps)
-    text = "posterior median of the real cost (log scale)" if log else "posterior mean of the real cost"
-    text += "; black lines: observed range"
-    return text + (", above it clipped" if clipped else "")
 
 
 def draw_posterior_sequence(data: StudyData, snaps: list[PosteriorSnapshot]) -> Figure:
@@ -499,8 +445,8 @@ def draw_posterior_sequence(data: StudyData, snaps: list[PosteriorSnapshot]) -> 
         else:
             ax.tick_params(labelleft=False)
         ax.tick_params(labelsize=6)
-    cb = fig.colorbar(cs, ax=top, label=_scale_label(snaps, clipped), fraction=0.025, pad=0.01, aspect=25)
-    _mark_observed(cb, snaps)
+    cb = fig.colorbar(cs, ax=top, label=scale_label(snaps, clipped), fraction=0.025, pad=0.01, aspect=25)
+    mark_observed(cb, snaps)
     cb.ax.tick_params(labelsize=6)
     cb.ax.yaxis.label.set_size(7)
     row3d: list = []
@@ -551,8 +497,8 @@ def draw_posterior_final(data: StudyData, snap: PosteriorSnapshot) -> Figure:
     _draw_falls_2d(ax2, snap, 45)
     xm = snap.recommendation if snap.recommendation is not None else snap.argmin
     ax2.scatter([xm[0]], [xm[1]], color=MIN_COLOR, s=90, marker="*", edgecolor="k", label=_min_label(snap))
-    cb = fig.colorbar(cs, ax=ax2, label=_scale_label([snap], clipped))
-    _mark_observed(cb, [snap])
+    cb = fig.colorbar(cs, ax=ax2, label=scale_label([snap], clipped))
+    mark_observed(cb, [snap])
     ax2.set_xlabel(data.param_names[0])
     ax2.set_ylabel(data.param_names[1])
     centre = "mean" if snap.transform == "identity" else "median"
