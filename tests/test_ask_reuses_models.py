@@ -88,7 +88,7 @@ def test_ask_fits_the_fall_model_once_and_stores_the_from_scratch_records(tmp_pa
         assert calls[0] - before == 1, "ask() fitted the fall classifier more than once"
         # the proposal, recomputed independently from the same history, spec and rng
         ref = propose("mfes", st.bounds, dict(st.sources), spec, X, delta, y, np.random.default_rng([3, number]),
-                      dict(st.options), falls=falls)
+                      st.method_options, falls=falls)
         assert t.source == ref.source
         np.testing.assert_allclose(t.x, ref.x, rtol=0, atol=1e-10)
         info = {k2: v for k2, v in jsonable(ref.info).items() if k2 not in ("timing", "seconds")}
@@ -97,7 +97,7 @@ def test_ask_fits_the_fall_model_once_and_stores_the_from_scratch_records(tmp_pa
         # the stored recommendation against one whose cost GP and fall classifier are built from scratch
         fitted = t.info.get("fitted_spec")
         scratch = recommend(st.bounds, st.model, X, delta, y, np.random.default_rng([3, number, 1]), falls=falls,
-                            options=dict(st.options), gp_spec=ModelSpec.from_dict(fitted) if fitted else None)
+                            options=st.method_options, gp_spec=ModelSpec.from_dict(fitted) if fitted else None)
         _assert_same(jsonable(scratch), t.info["recommendation"])
         assert t.info["recommendation"]["p_fall"] is not None
         _tell(st, t)
@@ -115,7 +115,7 @@ def test_recommendation_with_pending_trials_uses_the_complete_data_only(tmp_path
     assert calls[0] == 1
     assert [f["number"] for f in t.info["fantasized"]] == [first.number]
     scratch = recommend(st.bounds, st.model, X, delta, y, np.random.default_rng([5, number, 1]), falls=falls,
-                        options=dict(st.options))
+                        options=st.method_options)
     _assert_same(jsonable(scratch), t.info["recommendation"])
     st.close()
 
@@ -129,7 +129,7 @@ def test_real_only_methods_reuse_their_models_too(tmp_path, monkeypatch, method)
     t = st.ask()
     assert calls[0] == 1 and t.source == "real"
     scratch = recommend(st.bounds, st.model, X, delta, y, np.random.default_rng([4, number, 1]), falls=falls,
-                        options=dict(st.options))
+                        options=st.method_options)
     _assert_same(jsonable(scratch), t.info["recommendation"])
     st.close()
 
@@ -137,18 +137,18 @@ def test_real_only_methods_reuse_their_models_too(tmp_path, monkeypatch, method)
 def test_recommend_refuses_models_of_another_history(tmp_path) -> None:
     st = _study(tmp_path, FIXED, seed=7)
     X, delta, y, falls = st.model_data()
-    p = propose("mfes", st.bounds, dict(st.sources), FIXED, X, delta, y, np.random.default_rng(0), dict(st.options),
+    p = propose("mfes", st.bounds, dict(st.sources), FIXED, X, delta, y, np.random.default_rng(0), st.method_options,
                 falls=falls)
     assert p.models is not None
-    same = recommend(st.bounds, FIXED, X, delta, y, np.random.default_rng(1), falls=falls, options=dict(st.options),
+    same = recommend(st.bounds, FIXED, X, delta, y, np.random.default_rng(1), falls=falls, options=st.method_options,
                      models=p.models)
     assert same == recommend(st.bounds, FIXED, X, delta, y, np.random.default_rng(1), falls=falls,
-                             options=dict(st.options))
+                             options=st.method_options)
     with pytest.raises(ValueError, match="another history"):
         recommend(st.bounds, FIXED, X[1:], delta[1:], y[1:], np.random.default_rng(1), falls=falls,
-                  options=dict(st.options), models=p.models)
+                  options=st.method_options, models=p.models)
     with pytest.raises(ValueError, match="another history"):
-        recommend(st.bounds, FIXED, X, delta, y, np.random.default_rng(1), falls=None, options=dict(st.options),
+        recommend(st.bounds, FIXED, X, delta, y, np.random.default_rng(1), falls=None, options=st.method_options,
                   models=p.models)
     st.close()
 

@@ -68,8 +68,10 @@ def test_propose_sources_option_restricts_mfes():
     assert propose("mfes", BOUNDS, costs, SPEC, X, d, y, rng(0), {"n_candidates": 64}).source == "real"
     p = propose("mfes", BOUNDS, costs, SPEC, X, d, y, rng(0), {"n_candidates": 64, "sources": ["sim"]})
     assert p.source == "sim" and p.info["acq"]["real"] is None and p.info["dH_selected"] == p.info["dH"]["sim"]
-    with pytest.raises(ConfigError, match="none of them"):
+    with pytest.raises(ConfigError, match=r"option sources must be a list of sources from \['sim', 'real'\]"):
         propose("mfes", BOUNDS, costs, SPEC, X, d, y, np.random.default_rng(0), {"sources": ["robot"]})
+    with pytest.raises(ConfigError, match="none of them"):
+        propose("mfes", BOUNDS, costs, SPEC, X, d, y, np.random.default_rng(0), {"sources": []})
 
 
 def test_propose_pending_is_the_believer_in_the_fitted_log_gp():
@@ -115,7 +117,7 @@ def test_study_ask_fantasizes_the_pending_real_trial(tmp_path):
     t = st.ask(new=True, fantasize_pending=True, only_sources=("sim",))
     assert t.source == "sim" and t.state == "running"
     ref = propose("mfes", st.bounds, st.sources, spec, Xs, ds, ys, np.random.default_rng([4, t.number]),
-                  {"n_candidates": 64, "falls": "constraint", "transform": "log", "sources": ["sim"]},
+                  {"n_candidates": 64, "transform": "log", "sources": ["sim"]},
                   falls=falls, pending=(np.array([[0.7, 0.2]]), np.array([1])))
     np.testing.assert_allclose(t.x, ref.x)  # exactly the believer in the study's model, same random stream
     (f,) = ref.info["fantasized"]

@@ -11,6 +11,11 @@ from mfgait.bo import ModelSpec, MultiFidelityGP, propose, recommend
 from mfgait.errors import MfgaitError
 
 FAST = {"n_representers": 30, "n_candidates": 256, "n_local": 2, "n_w": 32}
+
+
+def _fast(method: str) -> dict:
+    """FAST for the GP methods; Random Search has none of these settings (it would refuse them)."""
+    return {} if method == "random" else FAST
 B2 = np.array([[-1.0, 1.0], [0.0, 2.0]])
 
 
@@ -62,7 +67,7 @@ def test_determinism_same_seed_same_proposal() -> None:
 @pytest.mark.parametrize("method", ["mfes", "es", "ei", "random"])
 def test_all_methods_in_bounds_with_info_contract(method: str) -> None:
     X, delta, y = _history(5, 3, seed=5)
-    p = propose(method, B2, {"sim": 1.0, "real": 3.0}, _spec(), X, delta, y, np.random.default_rng(0), FAST)
+    p = propose(method, B2, {"sim": 1.0, "real": 3.0}, _spec(), X, delta, y, np.random.default_rng(0), _fast(method))
     assert p.x.shape == (2,) and np.all(p.x >= B2[:, 0]) and np.all(p.x <= B2[:, 1])
     assert p.source in ("sim", "real")
     if method != "mfes":
@@ -102,7 +107,7 @@ def test_mfes_without_sim_source_is_real_only() -> None:
 def test_no_data_first_proposal() -> None:
     empty = (np.zeros((0, 2)), np.zeros(0, dtype=int), np.zeros(0))
     for method in ("mfes", "es", "ei"):
-        p = propose(method, B2, {"sim": 1.0, "real": 3.0}, _spec(), *empty, np.random.default_rng(0), FAST)
+        p = propose(method, B2, {"sim": 1.0, "real": 3.0}, _spec(), *empty, np.random.default_rng(0), _fast(method))
         assert np.all(p.x >= B2[:, 0]) and np.all(p.x <= B2[:, 1])
         assert "note" in p.info
 

@@ -12,6 +12,7 @@ from mfgait.bo import ModelSpec, propose, recommend
 from mfgait.bo.entropy_search import EntropySearch
 from mfgait.bo.fall_model import FallData, FallSpec, fit_fall_model
 from mfgait.bo.methods import Models, Problem
+from mfgait.bo.options import ModelOptions
 from mfgait.bo.pmin import pmin_monte_carlo
 from mfgait.bo.safety import Safety
 
@@ -40,7 +41,7 @@ def _corner_history(n_sim: int = 40, seed: int = 0):
 
 def test_safe_pmin_matches_monte_carlo_over_safe_representers() -> None:
     X, delta, y, falls = _corner_history()
-    pb = Problem(B, {"sim": 1.0, "real": 3.0}, SPEC, X, delta, y, np.random.default_rng(3), {}, falls)
+    pb = Problem(B, {"sim": 1.0, "real": 3.0}, SPEC, X, delta, y, np.random.default_rng(3), falls)
     models = Models(pb)
     zb, lmb, info = models.safety.representers(models.gp, B, 40, np.random.default_rng(4), "ei")
     assert info["representers_safe"] >= 40 and zb.shape == (40, 2)
@@ -59,7 +60,7 @@ def test_safe_pmin_matches_monte_carlo_over_safe_representers() -> None:
 
 def test_no_representer_in_the_fall_corner() -> None:
     X, delta, y, falls = _corner_history()
-    pb = Problem(B, {}, SPEC, X, delta, y, np.random.default_rng(0), {}, falls)
+    pb = Problem(B, {}, SPEC, X, delta, y, np.random.default_rng(0), falls)
     models = Models(pb)
     zb, _, _ = models.safety.representers(models.gp, B, 50, np.random.default_rng(1), "ei")
     assert not np.any(zb.sum(1) > 3.4)
@@ -139,9 +140,9 @@ def test_log_transform_never_predicts_negative_cost_where_identity_does() -> Non
     rec_log = recommend(B, spec, X, d, y, np.random.default_rng(0), options={"transform": "log"})
     assert rec_id["mean"] < 0  # the defect the log transform removes
     assert rec_log["mean"] > 0 and rec_log["median"] > 0
-    pb = Problem(B, {}, spec, X, d, y, np.random.default_rng(0), {"transform": "log"})
+    pb = Problem(B, {}, spec, X, d, y, np.random.default_rng(0))
     grid = np.random.default_rng(2).random((2000, 2)) * 2.0
-    assert np.all(Models(pb).cost(grid, 1.0)["mean"] > 0)
+    assert np.all(Models(pb, ModelOptions(transform="log")).cost(grid, 1.0)["mean"] > 0)
     p = propose("mfes", B, {"sim": 1.0, "real": 3.0}, spec, X, d, y, np.random.default_rng(0),
                 dict(FAST, transform="log"))
     assert p.info["transform"] == "log" and p.info["predicted"]["real"][0] > 0
@@ -244,7 +245,7 @@ def test_probe_classifier_is_a_second_constraint_on_real_queries_and_the_recomme
     probe = FallData(X[sim], np.zeros(int(sim.sum())), probe_k, np.ones(int(sim.sum())))
     flat = FallData(X, delta, np.zeros(120), n)
     falls = FallData(X, delta, np.zeros(120), n, probe)
-    models = Models(Problem(B, {}, SPEC, X, delta, cost, np.random.default_rng(0), {}, falls))
+    models = Models(Problem(B, {}, SPEC, X, delta, cost, np.random.default_rng(0), falls))
     s = models.safety
     direct = fit_fall_model(probe, np.array([0.25, 0.25]), FallSpec())
     grid = np.random.default_rng(3).random((50, 2)) * 2.0

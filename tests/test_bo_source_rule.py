@@ -34,8 +34,8 @@ def _run(rule: str, std_err: float, n_sim: int, n_iter: int) -> list:
     y = _f_sim(X)
     out = []
     for t in range(n_iter):
-        pb = Problem(B, COSTS, _spec(std_err), X, d, y, np.random.default_rng(t), {**FAST, "source_rule": rule})
-        p = MultiFidelityES().propose(pb)
+        pb = Problem(B, COSTS, _spec(std_err), X, d, y, np.random.default_rng(t))
+        p = MultiFidelityES({**FAST, "source_rule": rule}).propose(pb)
         out.append(p)
         real = int(p.source == "real")
         err = std_err * np.sin(5 * p.x[0] + 2 * p.x[1] + 1)
@@ -80,8 +80,7 @@ def _fall_problem(rule: str, seed: int, k_fall: int) -> Problem:
     y = 4 * (X[:, 0] - 0.8) ** 2 + 4 * (X[:, 1] - 0.5) ** 2
     k = np.where(X[:, 0] > 0.6, k_fall, 0) if k_fall < 3 else np.full(40, 3)
     falls = FallData(X, np.zeros(40), k, np.full(40, 3))
-    return Problem(B, COSTS, _spec(1.0), X, np.zeros(40, dtype=int), y, np.random.default_rng(seed),
-                   {**FAST, "source_rule": rule}, falls)
+    return Problem(B, COSTS, _spec(1.0), X, np.zeros(40, dtype=int), y, np.random.default_rng(seed), falls)
 
 
 def test_fall_gate_wins_over_the_threshold() -> None:
@@ -90,7 +89,7 @@ def test_fall_gate_wins_over_the_threshold() -> None:
     gated = 0
     for seed in range(3):
         pb = _fall_problem("threshold", seed, 2)
-        p = MultiFidelityES().propose(pb)
+        p = MultiFidelityES({**FAST, "source_rule": "threshold"}).propose(pb)
         p_fall = float(Models(pb).safety.p_fall(p.x[None])[0])
         r = p.info["source_rule"]
         if p.source == "real":
@@ -105,13 +104,11 @@ def test_no_safe_point_means_simulation() -> None:
     pb = _fall_problem("threshold", 0, 3)
     models = Models(pb)
     assert float(models.safety.p_fall(np.random.default_rng(1).random((256, 2))).min()) > 0.05
-    p = MultiFidelityES().propose(pb)
+    p = MultiFidelityES({**FAST, "source_rule": "threshold"}).propose(pb)
     assert p.source == "sim"
     assert p.info["source_rule"]["why"].endswith("simulation at x_t")
 
 
 def test_bad_rule_is_a_config_error() -> None:
-    pb = Problem(B, COSTS, _spec(0.5), np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.random.default_rng(0),
-                 {**FAST, "source_rule": "ucb"})
     with pytest.raises(ConfigError, match="source_rule"):
-        MultiFidelityES().propose(pb)
+        MultiFidelityES({**FAST, "source_rule": "ucb"})

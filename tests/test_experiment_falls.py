@@ -85,8 +85,8 @@ def test_fall_trials_never_push_the_cost_posterior_below_the_observations(tmp_pa
         X, d, y, falls = s.model_data()
         assert (falls is None) == (mode == "clip")
         known_real = [t.value for t in s.complete_trials() if t.source == "real" and not t.user_attrs["fell"]]
-        pb = Problem(s.bounds, {}, s.model, X, d, y, np.random.default_rng(0), dict(s.options), falls)
-        m = Models(pb).cost(grid, 1.0)["mean"]
+        pb = Problem(s.bounds, {}, s.model, X, d, y, np.random.default_rng(0), falls)
+        m = Models(pb, s.model_options).cost(grid, 1.0)["mean"]
         lows[mode] = float(m.min()) - (min(known_real) - 3 * s.model.noise_real)
         s.close()
     assert lows["clip"] < 0  # the defect, reproduced
@@ -106,7 +106,7 @@ def test_with_the_default_fitted_log_model_no_dip_where_the_robot_is_likely_to_w
     s = _study_with_falls(tmp_path, "constraint", "fitlog", fit=True, transform="log")
     X, d, y, falls = s.model_data()
     known_real = [t.value for t in s.complete_trials() if t.source == "real" and not t.user_attrs["fell"]]
-    models = Models(Problem(s.bounds, {}, s.model, X, d, y, np.random.default_rng(0), dict(s.options), falls))
+    models = Models(Problem(s.bounds, {}, s.model, X, d, y, np.random.default_rng(0), falls), s.model_options)
     m = models.cost(grid, 1.0)["mean"]
     walks = models.safety.p_fall(grid) <= models.safety.p_safe
     assert walks.sum() > 100 and grid[walks, 0].max() < 0.75  # the model sees the fall boundary near a = 0.63

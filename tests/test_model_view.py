@@ -119,7 +119,7 @@ def test_after_n_trials_is_the_next_proposals_model(study):
     X, delta, y, falls = study.model_data()
     spec = study.fitted_model()
     ref = Models(Problem(study.bounds, dict(study.sources), study.model, X, delta, y, np.random.default_rng(9),
-                         dict(study.options), falls, spec))
+                         falls, spec), study.model_options)
     P = np.random.default_rng(0).uniform(0, 1, (20, 2))
     np.testing.assert_allclose(now.cost(P)["mean"], ref.cost(P, 1.0)["mean"], rtol=1e-12)
     rec = study.recommend()

@@ -462,7 +462,7 @@ def test_report_posterior_is_the_proposals_model(constraint_data):
             X, delta, y, falls = st.model_data(done)
             assert len(y) == t.info["n_obs"]
             ref = Models(Problem(st.bounds, dict(st.sources), st.model, X, delta, y, np.random.default_rng(0),
-                                 dict(st.options), falls, ModelSpec.from_dict(t.info["fitted_spec"])))
+                                 falls, ModelSpec.from_dict(t.info["fitted_spec"])), st.model_options)
             G0, G1 = np.meshgrid(snap.g0, snap.g1)
             grid = np.column_stack([G0.ravel(), G1.ravel()])
             np.testing.assert_allclose(snap.mean.ravel(), ref.cost(grid, 1.0)["mean"], rtol=1e-10)

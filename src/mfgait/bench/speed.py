@@ -125,7 +125,7 @@ def time_ask_fit(d: int, n: int, method: str = "mfes", repeats: int = 5, options
         study, tell = fitted_study(Path(tmp) / "speed-fit.db", d, n, method, opts, seed, falls)
         total, prop, fit, share, hyper = [], [], [], [], []
         bounds = np.array([[0.0, 1.0]] * d)
-        transform = str(opts.get("transform", "identity"))
+        transform = study.model_options.transform
         for _ in range(repeats):
             Xh, dh, yh, _ = study.model_data()  # the hyperparameter fit alone, as the ask below will do it
             spec = cost_transform.spec_in_gp_units(transform, study.model_for_fit(), dh, yh)

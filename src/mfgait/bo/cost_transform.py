@@ -37,10 +37,9 @@ from dataclasses import replace
 
 import numpy as np
 
+from mfgait.bo.choices import TRANSFORMS
 from mfgait.bo.spec import ModelSpec
 from mfgait.errors import ConfigError
-
-TRANSFORMS = ("identity", "log")
 
 
 def check_transform(name: str) -> str:

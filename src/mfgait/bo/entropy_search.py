@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import log_ndtr, ndtri
 
+from mfgait.bo.choices import DH_METHODS, MEASURES, W_RULES
 from mfgait.bo.gp import MultiFidelityGP
 from mfgait.bo.pmin import JointMin, joint_min
 
@@ -72,7 +73,7 @@ def log_measure(gp: MultiFidelityGP, Z: np.ndarray, measure: str, eta: float) ->
         return log_expected_improvement(m, v, eta)
     if measure == "pi":
         return log_probability_of_improvement(m, v, eta)
-    raise ValueError(f"unknown representer measure {measure!r}; choose 'ei' or 'pi'")
+    raise ValueError(f"unknown representer measure {measure!r}; choose one of {', '.join(MEASURES)}")
 
 
 def sample_representers(
@@ -139,7 +140,7 @@ def normal_nodes(T: int, rule: str = "gauss-hermite") -> tuple[np.ndarray, np.nd
         return x, w / w.sum()
     if rule == "quantiles":
         return normal_quantiles(T), np.full(T, 1.0 / T)
-    raise ValueError(f"unknown w rule {rule!r}; choose 'gauss-hermite' or 'quantiles'")
+    raise ValueError(f"unknown w rule {rule!r}; choose one of {', '.join(W_RULES)}")
 
 
 class EntropySearch:
@@ -160,8 +161,8 @@ class EntropySearch:
         method: str = "fixed_sites",
         w_rule: str = "gauss-hermite",
     ) -> None:
-        if method not in ("fixed_sites", "taylor"):
-            raise ValueError(f"unknown dH method {method!r}; choose 'fixed_sites' or 'taylor'")
+        if method not in DH_METHODS:
+            raise ValueError(f"unknown dH method {method!r}; choose one of {', '.join(DH_METHODS)}")
         self.method = method
         self.gp = gp
         self.zb = np.asarray(zb, dtype=float)

@@ -44,9 +44,9 @@ import numpy as np
 from scipy.linalg import cho_solve, solve_triangular
 from scipy.special import expit, log_ndtr, ndtr
 
+from mfgait.bo.choices import FALL_LINKS as LINKS
 from mfgait.bo.kernels import MultiFidelityKernel, make_kernel
 
-LINKS = ("probit", "logit")
 _LOG_SQRT_2PI = 0.5 * np.log(2.0 * np.pi)
 
 

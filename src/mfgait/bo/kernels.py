@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-KERNELS = ("rq", "se", "matern52")
+from mfgait.bo.choices import KERNELS
 
 
 def _as_2d(X: np.ndarray, d: int) -> np.ndarray:

@@ -6,8 +6,9 @@ Optuna's samplers): ``method.propose(problem) -> Proposal``.
 - :class:`EntropySearchReal`: Entropy Search on the real source (4.18);
 - :class:`MultiFidelityES`: argmax over theta and source i of ``dH_i(theta) / u_i`` (4.21).
 
-Every model-based method sees the same :class:`Problem` (history, bounds, costs, options, fall data) and
-builds one :class:`Models` from it: the cost GP (in the units of the cost transform, see
+Each method takes its settings as one validated options object (:mod:`mfgait.bo.options`) in its
+constructor. Every model-based method sees the same :class:`Problem` (history, bounds, costs, fall data) and
+builds one :class:`Models` from it and its options: the cost GP (in the units of the cost transform, see
 :mod:`mfgait.bo.cost_transform`) and the fall constraint (:mod:`mfgait.bo.safety`; :class:`NoSafety`
 without fall data, which leaves every method exactly as in the thesis). Safety is not a method of its
 own: it is an option every model-based method consults through the same three calls (safe
@@ -25,19 +26,32 @@ import numpy as np
 
 from mfgait.bo import cost_transform, fall_budget
 from mfgait.bo.acq_opt import maximize, sobol_points
+from mfgait.bo.choices import SOURCE_RULES, SOURCES
 from mfgait.bo.entropy_search import EntropySearch, incumbent_value, log_expected_improvement
 from mfgait.bo.fall_budget import BudgetState
-from mfgait.bo.fall_model import FallData, FallGP, FallSpec, fit_fall_model
+from mfgait.bo.fall_model import FallData, FallGP, fit_fall_model
 from mfgait.bo.fantasy import kriging_believer
 from mfgait.bo.gp import MultiFidelityGP
+from mfgait.bo.options import (
+    EIOptions,
+    ESOptions,
+    MethodOptions,
+    MFESOptions,
+    ModelOptions,
+    RandomOptions,
+    options_for,
+)
 from mfgait.bo.random_search import random_search_step
 from mfgait.bo.safety import NoSafety, Safety
 from mfgait.bo.spec import ModelSpec
 from mfgait.errors import ConfigError
 
-SOURCES = ("sim", "real")
 REPEAT_RADIUS = 0.05  # box widths: a real trial this close to an earlier one repeats it (the issue's measure)
 N_EXPANDERS = 6  # candidate expanders tried per real proposal (each refits the fall classifier once)
+
+__all__ = ["SOURCES", "SOURCE_RULES", "Problem", "Proposal", "Models", "Method", "RandomSearch",
+           "ExpectedImprovement", "EntropySearchReal", "MultiFidelityES", "METHOD_CLASSES", "fitted_spec",
+           "sim_threshold"]
 
 
 @dataclass
@@ -54,7 +68,8 @@ class Proposal:
 @dataclass
 class Problem:
     """Everything a method sees: the box, the source costs u_i, the cost model's spec (cost units), the
-    known-cost history (X, delta, y), the rng, the options, and the fall outcomes (None: no fall model)."""
+    known-cost history (X, delta, y), the rng, and the fall outcomes (None: no fall model). The settings are
+    the method's (its options object), not the problem's."""
 
     bounds: np.ndarray
     costs: dict[str, float]
@@ -63,7 +78,6 @@ class Problem:
     delta: np.ndarray
     y: np.ndarray
     rng: np.random.Generator
-    options: dict
     falls: FallData | None = None
     gp_spec: ModelSpec | None = None  # hyperparameters already in GP units (no transform, no refit)
     pending: tuple[np.ndarray, np.ndarray] | None = None  # (X_p, delta_p) still out: kriging believer
@@ -78,23 +92,17 @@ def fitted_spec(spec: ModelSpec, bounds: np.ndarray, X: np.ndarray, delta: np.nd
     return spec
 
 
-def _prob(options: dict, key: str, default: float) -> float:
-    v = options.get(key, default)
-    if isinstance(v, bool) or not isinstance(v, int | float) or not (0.0 < float(v) <= 1.0):
-        raise ConfigError(f"option {key} must be a probability in (0, 1], got {v!r}")
-    return float(v)
-
-
 class Models:
     """The fitted models of one proposal: cost GP (GP units) and the fall constraint.
 
     ``gp`` is the cost GP the proposal uses (with pending points at their believed values, if any);
     ``gp_complete`` the cost GP of the complete data alone (``gp`` itself without pending points), what
-    the recommendation uses (:meth:`complete`)."""
+    the recommendation uses (:meth:`complete`). ``options``: the cost transform and the fall constraint's
+    settings (default :class:`ModelOptions`)."""
 
-    def __init__(self, pb: Problem) -> None:
-        opts = pb.options
-        self.transform = cost_transform.check_transform(str(opts.get("transform", "identity")))
+    def __init__(self, pb: Problem, options: ModelOptions | None = None) -> None:
+        opts = ModelOptions() if options is None else options
+        self.transform = cost_transform.check_transform(opts.transform)
         self.z = cost_transform.forward(self.transform, pb.y)
         if pb.gp_spec is not None:
             self.spec = pb.gp_spec
@@ -117,25 +125,23 @@ class Models:
         self.budget = None
         self.fall_info: dict[str, Any] = {}
         if pb.falls is not None:
-            fspec = FallSpec.from_options(opts)
+            fspec = opts.fall_model
             ls = self.spec.resolved_lengthscales(pb.bounds)
             widths = pb.bounds[:, 1] - pb.bounds[:, 0]
             fgp = fit_fall_model(pb.falls, ls, fspec, widths)
             probe = pb.falls.probe
             pgp = fit_fall_model(probe, ls, fspec, widths) if probe is not None and len(probe) else None
-            budget = opts.get("fall_budget")
             self.budget: BudgetState | None = None
-            p_real = _prob(opts, "p_fall_real", 0.05)
-            # the fall budget's even share, below the optional per-trial cap (a bare number, as the study stores
-            # it, is the study's setting: the recommendation and the views need no state)
-            if isinstance(budget, dict) and "state" in budget:
-                self.budget = BudgetState.from_dict(budget["state"])
-                self.budget_cap = None if opts.get("p_fall_real") is None else p_real
-                p_real = min(self.budget.share, p_real if self.budget_cap is not None else 1.0)
-            self.safety = Safety(fgp, p_fall_real=max(p_real, 1e-12),
-                                 p_safe=_prob(opts, "p_safe", 0.5),
-                                 p_fall_recommend=_prob(opts, "p_fall_recommend", 0.05),
-                                 probe_gp=pgp, p_probe_fall=_prob(opts, "p_probe_fall", 0.1))
+            p_real = opts.p_fall_real
+            # the fall budget's even share, below the per-trial cap p_fall_real (a bare number, as the study
+            # stores it, is the study's setting: the recommendation and the views need no state)
+            if isinstance(opts.fall_budget, BudgetState):
+                self.budget = opts.fall_budget
+                self.budget_cap = p_real
+                p_real = min(self.budget.share, p_real)
+            self.safety = Safety(fgp, p_fall_real=max(p_real, 1e-12), p_safe=opts.p_safe,
+                                 p_fall_recommend=opts.p_fall_recommend, probe_gp=pgp,
+                                 p_probe_fall=opts.p_probe_fall)
             self.fall_info = {"n": len(pb.falls), "falls": float(pb.falls.k.sum()), "trials": float(pb.falls.n.sum()),
                               "newton_iterations": fgp.iterations, "converged": fgp.converged,
                               "p_fall_real": self.safety.p_fall_real, "p_safe": self.safety.p_safe}
@@ -187,9 +193,14 @@ def _float(v: float | None) -> float | None:
 
 
 class Method:
-    """The interface: ``propose(problem) -> Proposal``. ``sources``: the sources it may query."""
+    """The interface: ``Method(options).propose(problem) -> Proposal``. ``options``: the method's options
+    object (:mod:`mfgait.bo.options`), or a dict of its settings, validated here; default: all defaults."""
 
     name = ""
+    options: MethodOptions
+
+    def __init__(self, options: MethodOptions | dict | None = None) -> None:
+        self.options = options_for(self.name, options)
 
     def propose(self, pb: Problem) -> Proposal:  # pragma: no cover - interface
         raise NotImplementedError
@@ -199,10 +210,11 @@ class RandomSearch(Method):
     """Thesis Algorithm 1 on the real source (no model, so no fall constraint: the thesis's baseline)."""
 
     name = "random"
+    options: RandomOptions
 
     def propose(self, pb: Problem) -> Proposal:
         real = pb.delta == 1
-        x = random_search_step(pb.bounds, pb.X[real], pb.y[real], pb.rng, rho=float(pb.options.get("rho", 0.125)))
+        x = random_search_step(pb.bounds, pb.X[real], pb.y[real], pb.rng, rho=self.options.rho)
         return Proposal(x=x, source="real", info={"acq": None, "dH": None, "dH_selected": None, "method": self.name})
 
 
@@ -210,13 +222,14 @@ class ModelMethod(Method):
     """Shared steps of the GP methods: models, representers, ES, candidates, safe maximization."""
 
     sources: tuple[str, ...] = ("real",)
+    options: ModelOptions
 
     def _sources(self, pb: Problem) -> tuple[tuple[str, ...], dict[str, float]]:
         return ("real",), {"real": 1.0}
 
     def _start(self, pb: Problem) -> tuple[Models, dict]:
         t0 = time.perf_counter()
-        models = Models(pb)
+        models = Models(pb, self.options)
         info: dict[str, Any] = {"method": self.name, "n_obs": int(pb.X.shape[0]), "n_real": int(np.sum(pb.delta == 1))}
         if pb.spec.fit:
             info["fitted_spec"] = models.spec.to_dict()
@@ -231,23 +244,20 @@ class ModelMethod(Method):
         return models, info
 
     def _entropy_search(self, pb: Problem, models: Models, info: dict) -> tuple[EntropySearch, np.ndarray]:
-        opts = pb.options
+        opts = self.options
         bounds, X = pb.bounds, pb.X
         width = bounds[:, 1] - bounds[:, 0]
         t1 = time.perf_counter()
-        zb, lmb, rep_info = models.safety.representers(models.gp, bounds, int(opts.get("n_representers", 50)), pb.rng,
-                                                       str(opts.get("measure", "ei")))
+        zb, lmb, rep_info = models.safety.representers(models.gp, bounds, opts.n_representers, pb.rng, opts.measure)
         t2 = time.perf_counter()
         info["timing"]["representers"] = t2 - t1
-        es = EntropySearch(models.gp, zb, lmb, n_w=int(opts.get("n_w", 32)),
-                           method=str(opts.get("dH_method", "fixed_sites")),
-                           w_rule=str(opts.get("w_rule", "gauss-hermite")))
+        es = EntropySearch(models.gp, zb, lmb, n_w=opts.n_w, method=opts.dH_method, w_rule=opts.w_rule)
         info["timing"]["ep"] = time.perf_counter() - t2
         info.update(H=es.H, pmin_max=float(es.pmin.max()), ep_sweeps=int(es.ep.sweeps),
                     ep_converged=bool(es.ep.converged), **rep_info)
         near = zb + 0.02 * width * pb.rng.standard_normal(zb.shape)
         best_obs = X[np.argsort(pb.y)[:5]] if X.shape[0] else np.zeros((0, bounds.shape[0]))
-        cand = _candidates(bounds, int(opts.get("n_candidates", 512)), pb.rng, [zb, near, best_obs])
+        cand = _candidates(bounds, opts.n_candidates, pb.rng, [zb, near, best_obs])
         if X.shape[0] == 0:
             info["note"] = "no data: representer points uniform, ES on the prior"
         return es, cand
@@ -265,8 +275,7 @@ class ModelMethod(Method):
         def f(P: np.ndarray) -> np.ndarray:
             return np.where(allowed(P), acq(P), floor)
 
-        x, a, opt = maximize(f, pb.bounds, C, n_local=int(pb.options.get("n_local", 3)),
-                             maxiter=int(pb.options.get("local_maxiter", 15)))
+        x, a, opt = maximize(f, pb.bounds, C, n_local=self.options.n_local, maxiter=self.options.local_maxiter)
         if not bool(allowed(x[None])[0]):
             vals = acq(C)
             i = int(np.nanargmax(vals))
@@ -395,6 +404,7 @@ class ExpectedImprovement(ModelMethod):
     """EI of the real source (minimization), on the cost GP's units."""
 
     name = "ei"
+    options: EIOptions
 
     def propose(self, pb: Problem) -> Proposal:
         models, info = self._start(pb)
@@ -420,7 +430,7 @@ class ExpectedImprovement(ModelMethod):
             x, lv, opt, reason = self._real_fallback(pb, models, acq_ei, cand, floor=-1e4)
         else:
             x, lv, opt = r
-        dh = float(es.dH(x[None], 1)[0]) if pb.options.get("ei_dH", True) else None
+        dh = float(es.dH(x[None], 1)[0]) if self.options.ei_dH else None
         info.update(acq={"sim": None, "real": float(np.exp(lv))}, dH={"sim": None, "real": dh}, dH_selected=dh)
         info.update(opt=opt, seconds=time.perf_counter() - self._t0, predicted=models.predicted(x, ("real",)),
                     **self._safety_info(models, x, "real", reason))
@@ -431,6 +441,7 @@ class EntropySearchReal(ModelMethod):
     """Entropy Search on the real source only (4.18): argmax of dH_real."""
 
     name = "es"
+    options: ESOptions
 
     def _sources(self, pb: Problem) -> tuple[tuple[str, ...], dict[str, float]]:
         return ("real",), {"real": 1.0}
@@ -471,7 +482,7 @@ class EntropySearchReal(ModelMethod):
         chosen = max(best, key=lambda s: best[s][1])  # ties -> the first listed (sim before real)
         x = best[chosen][0]
         x, chosen, reason = self._apply_source_rule(pb, models, u, best, x, chosen, reason, info)
-        if chosen == "real" and safety.active and pb.options.get("real_teach", False):
+        if chosen == "real" and safety.active and self.options.real_teach:
             x = self._teach(pb, models, es, cand, best, x, info)
         info.update(
             acq={s: (_float(best[s][1]) if s in best else None) for s in SOURCES},
@@ -490,9 +501,6 @@ class EntropySearchReal(ModelMethod):
                            chosen: str, reason: str, info: dict) -> tuple[np.ndarray, str, str]:
         """Hook of :class:`MultiFidelityES`'s source rule; ES on the real source has one source."""
         return x, chosen, reason
-
-
-SOURCE_RULES = ("dh", "threshold")
 
 
 def sim_threshold(u_sim: float, u_real: float, std_err: float) -> float:
@@ -533,12 +541,11 @@ class MultiFidelityES(EntropySearchReal):
     """
 
     name = "mfes"
+    options: MFESOptions
 
     def _apply_source_rule(self, pb: Problem, models: Models, u: dict[str, float], best: dict, x: np.ndarray,
                            chosen: str, reason: str, info: dict) -> tuple[np.ndarray, str, str]:
-        rule = pb.options.get("source_rule", "threshold")
-        if rule not in SOURCE_RULES:
-            raise ConfigError(f"option source_rule must be one of {list(SOURCE_RULES)}, got {rule!r}")
+        rule = self.options.source_rule
         if rule == "dh" or "sim" not in u or "real" not in u:  # one source (e.g. sim only while a real trial is out)
             info["source_rule"] = {"rule": rule, "why": "argmax of dH_i / u_i (4.21)"}
             return x, chosen, reason
@@ -563,7 +570,7 @@ class MultiFidelityES(EntropySearchReal):
         if "real" not in pb.costs:
             raise ConfigError(f"costs must give a cost for source 'real', got keys {sorted(pb.costs)}")
         sources = tuple(src for src in SOURCES if src in pb.costs)
-        only = pb.options.get("sources")
+        only = self.options.sources
         if only is not None:  # e.g. ["sim"] while a real trial is out (the asynchronous loop)
             sources = tuple(src for src in sources if src in only)
             if not sources:

@@ -9,20 +9,13 @@ Methods (``METHODS``):
 - ``"ei"``: Expected Improvement on the real source only;
 - ``"random"``: Random Search (Algorithm 1) on the real source.
 
-``options`` (all optional): ``n_representers`` (50), ``n_w`` (32 nodes for the fantasized
-observation), ``w_rule`` (``"gauss-hermite"`` or ``"quantiles"``), ``n_candidates`` (512 Sobol
-points, shared by both sources, plus points near the representers and the best observations),
-``n_local`` (3 L-BFGS-B refinements per source), ``local_maxiter`` (15),
-``measure`` (``"ei"`` or ``"pi"``, the representer measure), ``sources`` (``mfes``: restrict the argmax
-over sources, e.g. ``["sim"]``), ``dH_method`` (``"fixed_sites"`` or
-``"taylor"``), ``rho`` (Random Search granularity, 0.125), ``ei_dH`` (compute dH at the EI choice for
-the KLD stop rule; True), ``transform`` (``"identity"``, the thesis, or ``"log"``: a GP of log J,
-:mod:`mfgait.bo.cost_transform`), and with fall data: ``p_fall_real`` (0.05), ``p_safe`` (0.5),
-``p_fall_recommend`` (0.05), ``fall_model`` (a dict of :class:`mfgait.bo.fall_model.FallSpec` fields);
-see :mod:`mfgait.bo.safety`. ``source_rule`` (``"threshold"``, MF-GP-UCB's fidelity threshold, or ``"dh"``,
-(4.21) alone; :class:`mfgait.bo.methods.MultiFidelityES`).
+``options``: the method's settings, a dict (e.g. a study's stored settings) or the method's options
+object; every setting, its default and its meaning are in :mod:`mfgait.bo.options` (one frozen dataclass
+per method). They are validated here, once: an unknown or misspelt key, another method's setting or an
+invalid value raises :class:`~mfgait.errors.ConfigError` naming the key.
 
-Each method is a small object (:mod:`mfgait.bo.methods`); ``propose`` dispatches on the name.
+Each method is a small object (:mod:`mfgait.bo.methods`) built with its options; ``propose`` dispatches on
+the name.
 """
 
 from __future__ import annotations
@@ -34,13 +27,14 @@ import numpy as np
 
 from mfgait.bo import cost_transform
 from mfgait.bo.acq_opt import distinct_top, refine, sobol_points
+from mfgait.bo.choices import METHODS, SOURCES
 from mfgait.bo.fall_model import FallData
 from mfgait.bo.gp import MultiFidelityGP
-from mfgait.bo.methods import METHOD_CLASSES, SOURCES, Models, Problem, Proposal, _prob, fitted_spec
+from mfgait.bo.methods import METHOD_CLASSES, Models, Problem, Proposal, fitted_spec
+from mfgait.bo.options import MethodOptions, ModelOptions, options_for, recommend_options
 from mfgait.bo.spec import ModelSpec
 from mfgait.errors import ConfigError
 
-METHODS = ("mfes", "es", "ei", "random")
 __all__ = ["METHODS", "SOURCES", "ModelSpec", "Proposal", "propose", "recommend", "fitted_spec", "fitted_gp"]
 
 
@@ -115,7 +109,7 @@ def propose(
     delta: np.ndarray,
     y: np.ndarray,
     rng: np.random.Generator,
-    options: dict | None = None,
+    options: dict | MethodOptions | None = None,
     falls: FallData | None = None,
     pending: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Proposal:
@@ -137,11 +131,12 @@ def propose(
     ``real_allowed`` and ``real_reason`` (why a real query was or was not allowed), ``predicted``
     (source -> [mean, std] of the cost there) and diagnostics (``n_obs``, ``H``, ``pmin_max``,
     ``ep_sweeps``, ``seconds``, ``note``).
-    BLAS runs single-threaded inside (``options["blas_threads"]``, default 1) when threadpoolctl exists.
+    BLAS runs with ``options.blas_threads`` threads inside (default 1) when threadpoolctl exists.
     """
-    with _blas_limit(int((options or {}).get("blas_threads", 1))):
-        if method not in METHODS:
-            raise ConfigError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+    if method not in METHODS:
+        raise ConfigError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+    opts = options_for(method, options)
+    with _blas_limit(opts.blas_threads):
         bounds, X, delta, y = _check_inputs(bounds, X, delta, y)
         falls = _check_falls(falls, bounds.shape[0])
         if pending is not None:
@@ -151,15 +146,15 @@ def propose(
                 raise ValueError(f"pending: {Xp.shape[0]} finite points with a 0/1 source each expected, "
                                  f"got sources {dp.tolist()}")
             pending = (Xp, dp)
-        pb = Problem(bounds, dict(costs), spec, X, delta, y, rng, dict(options or {}), falls, pending=pending)
-        return METHOD_CLASSES[method]().propose(pb)
+        pb = Problem(bounds, dict(costs), spec, X, delta, y, rng, falls, pending=pending)
+        return METHOD_CLASSES[method](opts).propose(pb)
 
 
 def _check_models(models: Models, X: np.ndarray, delta: np.ndarray, y: np.ndarray, falls: FallData | None,
-                  options: dict) -> None:
+                  options: ModelOptions) -> None:
     """``models`` must be those of this history (cost data, fall data) and these options' thresholds."""
     gp = models.gp
-    same = (models.transform == str(options.get("transform", "identity"))
+    same = (models.transform == options.transform
             and np.array_equal(gp.X, X) and np.array_equal(gp.delta, delta)
             and np.array_equal(models.z, cost_transform.forward(models.transform, y)))
     safety = models.safety
@@ -169,7 +164,7 @@ def _check_models(models: Models, X: np.ndarray, delta: np.ndarray, y: np.ndarra
         fgp = getattr(safety, "fall_gp", None)
         same = same and fgp is not None and all(np.array_equal(a, b) for a, b in (
             (fgp.X, falls.X), (fgp.delta, falls.delta), (fgp.k, falls.k), (fgp.n, falls.n)))
-        same = same and safety.p_fall_recommend == _prob(options, "p_fall_recommend", 0.05)
+        same = same and safety.p_fall_recommend == options.p_fall_recommend
     if not same:
         raise ValueError("recommend(models=...): the models were built from another history or other options")
 
@@ -184,7 +179,7 @@ def recommend(
     n_starts: int = 5,
     *,
     falls: FallData | None = None,
-    options: dict | None = None,
+    options: dict | MethodOptions | None = None,
     gp_spec: ModelSpec | None = None,
     models: Models | None = None,
 ) -> dict:
@@ -193,8 +188,10 @@ def recommend(
     Multi-start: 1024 Sobol points plus every observed input are scored by the real posterior mean (of
     the GP's units: log J under the log transform, i.e. the predicted median cost), then L-BFGS-B (batched
     central differences) runs from the ``n_starts`` best distinct ones. With ``falls`` the minimization is
-    over ``P_real(fall) <= options["p_fall_recommend"]`` (0.05); if no candidate is that safe there is no
-    recommendation yet (``x`` None, ``safe: False``, the least risky candidate in ``least_risky``).
+    over ``P_real(fall) <= options.p_fall_recommend`` (:class:`mfgait.bo.options.ModelOptions`; ``options``
+    is a GP method's options object or dict, :func:`mfgait.bo.options.recommend_options`); if no candidate
+    is that safe there is no recommendation yet (``x`` None, ``safe: False``, the least risky candidate in
+    ``least_risky``).
     ``gp_spec``: the cost GP's hyperparameters already in its units (a proposal's ``fitted_spec``), used
     as they are. ``models``: the :class:`mfgait.bo.methods.Models` a proposal built from this same history
     and options (``Proposal.models``), used instead of building them again (cost GP of the complete data,
@@ -203,8 +200,9 @@ def recommend(
     Returns a JSON-able dict ``{"x", "mean", "std", "median", "p_fall", "best_observed_x",
     "best_observed_y"}`` (cost units; ``p_fall`` None without fall data; the last two None without real data).
     """
+    opts = recommend_options(options)
     with _blas_limit(1):
-        return _recommend(bounds, spec, X, delta, y, rng, n_starts, falls, dict(options or {}), gp_spec, models)
+        return _recommend(bounds, spec, X, delta, y, rng, n_starts, falls, opts, gp_spec, models)
 
 
 def _recommend(
@@ -216,7 +214,7 @@ def _recommend(
     rng: np.random.Generator,
     n_starts: int,
     falls: FallData | None,
-    options: dict,
+    options: ModelOptions,
     gp_spec: ModelSpec | None,
     given: Models | None = None,
 ) -> dict:
@@ -226,7 +224,7 @@ def _recommend(
         models = given.complete()
         _check_models(models, X, delta, y, falls, options)
     else:
-        models = Models(Problem(bounds, {}, spec, X, delta, y, rng, options, falls, gp_spec))
+        models = Models(Problem(bounds, {}, spec, X, delta, y, rng, falls, gp_spec), options)
     gp, safety = models.gp, models.safety
     lo, hi = bounds[:, 0], bounds[:, 1]
     width = hi - lo

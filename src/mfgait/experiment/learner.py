@@ -25,7 +25,7 @@ from mfgait.bo.fall_calibration import FallCalibration
 from mfgait.bo.fall_calibration import check as check_fall_calibration
 from mfgait.errors import AbortRequested, ConfigError, MfgaitError, RepeatedFailures
 from mfgait.experiment import costing
-from mfgait.experiment.config import ExperimentConfig, SafetyConfig
+from mfgait.experiment.config import ExperimentConfig
 from mfgait.experiment.sim_eval import PROBE_STREAM, REAL_STREAM, SIM_STREAM, SimBatch, trial_seed
 from mfgait.experiment.study_setup import SimAsReal, protocol
 from mfgait.robot.base import RealBackend, RealRequest, RealResult, TrialFailed
@@ -315,8 +315,8 @@ class Learner:
         else:
             self.say(f"  stop: eps_kld={st.eps_kld} after {st.min_iter} it, max_iter={st.max_iter}, "
                      f"max_real={st.max_real}, max_cost={st.max_cost}")
-        p_real = s.options.get("p_fall_real", SafetyConfig.p_fall_real)
-        transform = s.options.get("transform", "identity")
+        p_real = s.model_options.p_fall_real
+        transform = s.model_options.transform
         if s.method != "random" and s.fall_mode == "constraint" and (fb := s.fall_budget()) is not None:
             self.say(f"  falls: a learned constraint with a fall budget of {fb.budget:g} expected real falls over the "
                      f"study ({fb.spent:.2f} spent; per real trial at most P(fall) "
@@ -343,7 +343,7 @@ class Learner:
             return
         budget = sim_budget(self.study)
         if t.info.get("real_allowed") is False:  # the fall constraint allows no real trial anywhere yet
-            p_max = self.study.options.get("p_fall_real", SafetyConfig.p_fall_real)
+            p_max = self.study.model_options.p_fall_real
             why = str(t.info.get("real_reason") or "no point is safe enough for the robot yet")
             if budget is not None and budget < WARN_MIN_SIMS:
                 self.say(f"warning: no real trial is allowed yet ({why}): without real data the fall model puts "

@@ -32,6 +32,7 @@ import numpy as np
 from mfgait.bo import FallData, ModelSpec
 from mfgait.bo.cost_transform import band as cost_band
 from mfgait.bo.methods import Models, Problem
+from mfgait.bo.options import ModelOptions
 from mfgait.study.history import has_cost, model_data
 from mfgait.study.trial import Trial, TrialState
 
@@ -41,12 +42,12 @@ _END = "\uffff"  # after every ISO timestamp
 @dataclass(frozen=True, eq=False)
 class ModelSetup:
     """What a study's settings say about its models: the bounds ((d, 2) array), the source costs, the stored
-    model (hyperparameters, or a MAP fit), the method options, the number of parameters and the fall mode."""
+    model (hyperparameters, or a MAP fit), the models' options, the number of parameters and the fall mode."""
 
     bounds: np.ndarray
     sources: dict[str, float]
     model: ModelSpec
-    options: dict
+    options: ModelOptions
     d: int
     fall_mode: str
 
@@ -57,7 +58,7 @@ class ModelView:
 
     models: Models
     bounds: np.ndarray
-    options: dict
+    options: ModelOptions
     X: np.ndarray  # cost data (known costs)
     delta: np.ndarray
     y: np.ndarray
@@ -106,8 +107,8 @@ class ModelView:
         thesis's hypothetical posterior "without simulation data" (Fig. 6.4)."""
         real = self.delta == 1
         pb = Problem(self.bounds, {}, self.gp_spec, self.X[real], self.delta[real], self.y[real],
-                     np.random.default_rng(0), self.options, None, self.gp_spec)
-        return Models(pb)
+                     np.random.default_rng(0), None, self.gp_spec)
+        return Models(pb, self.options)
 
 
 def lower_bound(models: Models, P: np.ndarray, delta: float) -> np.ndarray:
@@ -162,10 +163,11 @@ def _view(setup: ModelSetup, done: list[Trial], fitted: dict | None, how: str, n
         how = "fixed"
     else:
         how = "fit"
-    opts = dict(setup.options)
-    pb = Problem(setup.bounds, dict(setup.sources), spec, X, delta, y, np.random.default_rng(0), opts, falls, gp_spec)
+    opts = setup.options
+    pb = Problem(setup.bounds, dict(setup.sources), spec, X, delta, y, np.random.default_rng(0), falls, gp_spec)
     fallen = [] if falls is None else sorted(t.number for t in done if not has_cost(t))
-    return ModelView(Models(pb), setup.bounds, opts, X, delta, y, falls, [t.number for t in done], how, number, fallen)
+    return ModelView(Models(pb, opts), setup.bounds, opts, X, delta, y, falls, [t.number for t in done], how, number,
+                     fallen)
 
 
 def at_trial(trials: list[Trial], number: int, setup: ModelSetup) -> ModelView:

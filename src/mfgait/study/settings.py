@@ -1,6 +1,6 @@
 """The checks of a new study's settings (``Study.create``): parameters and bounds, sources and their costs,
-the GP hyperparameters. Each refusal is a :class:`~mfgait.study.trial.StudyInputError` naming the setting and
-the value, raised before the study file is made.
+the GP hyperparameters, the method's options. Each refusal is a :class:`~mfgait.study.trial.StudyInputError`
+naming the setting and the value, raised before the study file is made.
 """
 
 from __future__ import annotations
@@ -14,7 +14,37 @@ import numpy as np
 
 from mfgait.bo import SOURCES, ModelSpec
 from mfgait.bo.kernels import KERNELS, make_kernel
+from mfgait.bo.options import MethodOptions, ModelOptions, method_settings, options_for, recommend_options
 from mfgait.study.trial import StudyInputError
+
+#: what a study keeps in its ``options`` that is not a setting of its method: the experiment config, the
+#: penalty, the fall mode and a real evaluation's setup (``mfgait.report.eval_real``)
+STUDY_KEYS = ("config", "penalty", "falls", "evaluation")
+
+
+def method_entries(method: str, options: Mapping[str, Any]) -> dict[str, Any]:
+    """The method settings among a study's options: without ``STUDY_KEYS`` and other methods' settings
+    (:func:`mfgait.bo.options.method_settings`)."""
+    return method_settings(method, {k: v for k, v in options.items() if k not in STUDY_KEYS})
+
+
+def method_options(method: str, options: Mapping[str, Any], **extra: Any) -> MethodOptions:
+    """The method's validated options object from a study's options (``extra``: call-time settings such as
+    ``sources``); an unknown key or a bad value is a :class:`StudyInputError` naming it."""
+    try:
+        return options_for(method, {**method_entries(method, options), **extra})
+    except ValueError as exc:
+        raise StudyInputError(f"study options: {exc}") from exc
+
+
+def model_options(method: str, options: Mapping[str, Any]) -> ModelOptions:
+    """The cost and fall models' settings: the method's for a GP method; for Random Search, which has no
+    model of its own, the model settings stored with it (for the report's and the dashboard's views)."""
+    opts = method_options(method, options)
+    if isinstance(opts, ModelOptions):
+        return opts
+    names = set(ModelOptions.__dataclass_fields__)
+    return recommend_options({k: v for k, v in options.items() if k in names})
 
 
 def validate_params(params: Any) -> list[tuple[str, float, float]]:

@@ -39,6 +39,7 @@ import numpy as np
 from mfgait.bo import METHODS, FallData, ModelSpec, StopRule, kld_filter_update, propose, recommend
 from mfgait.bo.fall_budget import BudgetState
 from mfgait.bo.fall_budget import state as fall_budget_state
+from mfgait.bo.options import MethodOptions, ModelOptions
 from mfgait.errors import StorageError, TrialStateError
 from mfgait.jsonsafe import to_jsonable as _jsonable
 from mfgait.study import channel, history, model_view, settings, storage
@@ -108,7 +109,9 @@ class Study:
         proposal around a data-scaled prior, :mod:`mfgait.bo.hyperfit`; ``ModelSpec(fit=False)`` is the
         thesis's fixed model); stop: termination
         criteria (``StopRule`` or its dict; default: none); seed: base of the proposals' random streams;
-        options: passed to ``mfgait.bo.propose`` unchanged (JSON-able); ``options["falls"] = "constraint"``
+        options (JSON-able): the method's settings (:mod:`mfgait.bo.options`, validated here: an unknown key
+        raises) and the study's own entries (:data:`mfgait.study.settings.STUDY_KEYS`); ``options["falls"] =
+        "constraint"
         makes the study read each trial's fall outcome from its user_attrs (:meth:`model_data`).
         """
         path = Path(path)
@@ -130,6 +133,7 @@ class Study:
             raise StudyInputError(f"study seed must be a non-negative integer, got {seed!r}")
         opts = dict(options or {})
         _check_json(opts, "study options", path)
+        settings.method_options(method, opts)
         meta = {
             "name": name if name is not None else path.stem,
             "method": method,
@@ -386,12 +390,11 @@ class Study:
         bounds = self.bounds
         t0 = time.perf_counter()
         pend = self.pending() if fantasize_pending and self.method != "random" else []
-        opts = dict(self.options)
-        if only_sources is not None:
-            opts["sources"] = list(only_sources)
-        budget = self.fall_budget(done) if falls is not None else None
+        extra_settings: dict[str, Any] = {} if only_sources is None else {"sources": list(only_sources)}
+        budget = self.fall_budget(done) if falls is not None and self.method != "random" else None
         if budget is not None:  # the method sees the budget's state (bo.fall_budget), not the bare number
-            opts["fall_budget"] = {"state": budget.to_dict()}
+            extra_settings["fall_budget"] = {"state": budget.to_dict()}
+        opts = settings.method_options(self.method, self.options, **extra_settings)
         extra: dict[str, Any] = {"falls": falls} if falls is not None else {}
         if pend:  # the kriging believer in the proposal's own cost GP (bo.fantasy); fall data unchanged
             extra["pending"] = (np.array([t.x for t in pend], dtype=float).reshape(-1, d),
@@ -413,7 +416,7 @@ class Study:
         fitted = prop.info.get("fitted_spec")  # with a MAP fit: the proposal's hyperparameters, not a second fit
         # the proposal's own models (cost GP of the complete data, fall classifier) when they were built as
         # recommend builds them (one BLAS thread), so the record is the same as from a rebuild
-        reuse = prop.models if int(opts.get("blas_threads", 1)) == 1 else None
+        reuse = prop.models if opts.blas_threads == 1 else None
         rec, rec_err = self._recommendation(X, delta, y, number,
                                             ModelSpec.from_dict(dict(fitted)) if fitted else None, falls, reuse,
                                             best=self.best_real(done))
@@ -462,8 +465,18 @@ class Study:
                 return None, "no real trial without a fall yet"
             return {"x": best.x.tolist(), "mean": None, "std": None, **observed}, None
         rec = recommend(self.bounds, self.model, X, delta, y, np.random.default_rng([self.seed, number, 1]),
-                        falls=falls, options=dict(self.options), gp_spec=gp_spec, models=models)
+                        falls=falls, options=self.method_options, gp_spec=gp_spec, models=models)
         return {**dict(rec), **observed}, None
+
+    @property
+    def method_options(self) -> MethodOptions:
+        """The method's validated settings (:mod:`mfgait.bo.options`) from the stored options."""
+        return settings.method_options(self.method, self.options)
+
+    @property
+    def model_options(self) -> ModelOptions:
+        """The cost and fall models' settings (:func:`mfgait.study.settings.model_options`)."""
+        return settings.model_options(self.method, self.options)
 
     def model_for_fit(self) -> ModelSpec:
         """The study's model, warm-started (``fit_start``) from the newest proposal's fitted hyperparameters
@@ -484,7 +497,7 @@ class Study:
         return model_view.after(self.trials, n_complete, self._setup())
 
     def _setup(self) -> model_view.ModelSetup:
-        return model_view.ModelSetup(self.bounds, dict(self.sources), self.model, dict(self.options),
+        return model_view.ModelSetup(self.bounds, dict(self.sources), self.model, self.model_options,
                                      len(self._params), self.fall_mode)
 
     def fitted_model(self) -> ModelSpec:

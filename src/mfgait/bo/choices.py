@@ -1,0 +1,26 @@
+"""The lists of choices of :mod:`mfgait.bo`, defined once (no imports: cheap for the config reader).
+
+The numeric modules check their arguments against these tuples and the experiment config takes its lists
+of valid values from here, so a new kernel or rule is added in one place.
+"""
+
+from __future__ import annotations
+
+#: optimization methods of :func:`mfgait.bo.propose`
+METHODS = ("mfes", "es", "ei", "random")
+#: information sources, in the order ties are broken (sim before real)
+SOURCES = ("sim", "real")
+#: stationary kernels of :mod:`mfgait.bo.kernels` (RQ 4.15, SE 4.14, Matern-5/2)
+KERNELS = ("rq", "se", "matern52")
+#: cost transforms of :mod:`mfgait.bo.cost_transform` (the thesis's GP of J, or a GP of log J)
+TRANSFORMS = ("identity", "log")
+#: MF-ES source rules (:class:`mfgait.bo.methods.MultiFidelityES`)
+SOURCE_RULES = ("dh", "threshold")
+#: representer measures of Entropy Search (:func:`mfgait.bo.entropy_search.log_measure`)
+MEASURES = ("ei", "pi")
+#: quadrature rules for the fantasized observation (:func:`mfgait.bo.entropy_search.normal_nodes`)
+W_RULES = ("gauss-hermite", "quantiles")
+#: ways to compute dH (:meth:`mfgait.bo.entropy_search.EntropySearch.dH`)
+DH_METHODS = ("fixed_sites", "taylor")
+#: link functions of the fall classifier (:class:`mfgait.bo.fall_model.FallGP`)
+FALL_LINKS = ("probit", "logit")
