@@ -31,7 +31,7 @@ import numpy as np
 
 from mfgait.bo import METHODS, ModelSpec, StopRule
 from mfgait.errors import ConfigError, MfgaitError
-from mfgait.study import Study
+from mfgait.study import Study, info_keys
 
 SIM_METHODS = ("mfes",)
 
@@ -138,7 +138,7 @@ def _loop(study: Study, problem: Any, trace: list[dict], ask_seconds: list[float
         if trial.origin == "proposed":
             ask_seconds.append(time.perf_counter() - t0)
             if trace:
-                set_recommendation(trace[-1], trial.info.get("recommendation"))
+                set_recommendation(trace[-1], trial.info.get(info_keys.RECOMMENDATION))
         elif trace:
             set_recommendation(trace[-1], study.recommend())
         y = _problem_value(problem, trial.x, trial.source)
@@ -152,7 +152,7 @@ def _loop(study: Study, problem: Any, trace: list[dict], ask_seconds: list[float
         trace.append({
             "iter": len(trace) + 1, "cost": cum_cost, "n_real": n_real, "n_sim": n_sim,
             "source": trial.source, "origin": trial.origin, "x": trial.x.tolist(), "y": y,
-            "kld_filtered": trial.info.get("kld_filtered"),
+            "kld_filtered": trial.info.get(info_keys.KLD_FILTERED),
             "best_observed_regret": (None if optimum is None or not math.isfinite(best_real)
                                      else best_real - float(optimum)),
         })

@@ -29,7 +29,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from mfgait.bo import ModelSpec
-from mfgait.study import Study
+from mfgait.study import Study, info_keys
 
 
 def smooth_function(X: np.ndarray, source: str) -> np.ndarray:
@@ -61,8 +61,8 @@ def time_ask(d: int, n: int, method: str = "mfes", repeats: int = 3, options: di
             t0 = time.perf_counter()
             trial = study.ask(new=True)
             total.append(time.perf_counter() - t0)
-            prop.append(trial.info.get("seconds_propose"))
-            rec.append(trial.info.get("seconds_recommend"))
+            prop.append(trial.info.get(info_keys.SECONDS_PROPOSE))
+            rec.append(trial.info.get(info_keys.SECONDS_RECOMMEND))
         study.close()
     return {
         "d": d, "n": n, "method": method, "repeats": repeats,
@@ -137,8 +137,8 @@ def time_ask_fit(d: int, n: int, method: str = "mfes", repeats: int = 5, options
             t0 = time.perf_counter()
             trial = study.ask()
             total.append(time.perf_counter() - t0)
-            p = float(trial.info["seconds_propose"])
-            f = float(trial.info["timing"]["fit"])
+            p = float(trial.info[info_keys.SECONDS_PROPOSE])
+            f = float(trial.info[info_keys.TIMING]["fit"])
             prop.append(p)
             fit.append(f)
             share.append(f / p if p > 0 else float("nan"))

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from mfgait.bo import cost_transform, fall_budget
+from mfgait.bo import cost_transform, fall_budget, info_keys
 from mfgait.bo.acq_opt import maximize, sobol_points
 from mfgait.bo.choices import SOURCE_RULES, SOURCES
 from mfgait.bo.entropy_search import EntropySearch, incumbent_value, log_expected_improvement
@@ -232,14 +232,14 @@ class ModelMethod(Method):
         models = Models(pb, self.options)
         info: dict[str, Any] = {"method": self.name, "n_obs": int(pb.X.shape[0]), "n_real": int(np.sum(pb.delta == 1))}
         if pb.spec.fit:
-            info["fitted_spec"] = models.spec.to_dict()
+            info[info_keys.FITTED_SPEC] = models.spec.to_dict()
         if models.transform != "identity":
-            info["transform"] = models.transform
+            info[info_keys.TRANSFORM] = models.transform
         if models.fall_info:
-            info["fall_model"] = models.fall_info
+            info[info_keys.FALL_MODEL] = models.fall_info
         if models.fantasized:
-            info["fantasized"] = models.fantasized
-        info["timing"] = {"fit": time.perf_counter() - t0}
+            info[info_keys.FANTASIZED] = models.fantasized
+        info[info_keys.TIMING] = {"fit": time.perf_counter() - t0}
         self._t0 = t0
         return models, info
 
@@ -250,16 +250,16 @@ class ModelMethod(Method):
         t1 = time.perf_counter()
         zb, lmb, rep_info = models.safety.representers(models.gp, bounds, opts.n_representers, pb.rng, opts.measure)
         t2 = time.perf_counter()
-        info["timing"]["representers"] = t2 - t1
+        info[info_keys.TIMING]["representers"] = t2 - t1
         es = EntropySearch(models.gp, zb, lmb, n_w=opts.n_w, method=opts.dH_method, w_rule=opts.w_rule)
-        info["timing"]["ep"] = time.perf_counter() - t2
+        info[info_keys.TIMING]["ep"] = time.perf_counter() - t2
         info.update(H=es.H, pmin_max=float(es.pmin.max()), ep_sweeps=int(es.ep.sweeps),
                     ep_converged=bool(es.ep.converged), **rep_info)
         near = zb + 0.02 * width * pb.rng.standard_normal(zb.shape)
         best_obs = X[np.argsort(pb.y)[:5]] if X.shape[0] else np.zeros((0, bounds.shape[0]))
         cand = _candidates(bounds, opts.n_candidates, pb.rng, [zb, near, best_obs])
         if X.shape[0] == 0:
-            info["note"] = "no data: representer points uniform, ES on the prior"
+            info[info_keys.NOTE] = "no data: representer points uniform, ES on the prior"
         return es, cand
 
     def _maximize(self, pb: Problem, acq, cand: np.ndarray, allowed, floor: float = 0.0
@@ -323,7 +323,7 @@ class ModelMethod(Method):
             return fall_budget.risk_limit(st, es.dH(P, 1.0), ref, cap)
 
         safety.limit = limit
-        info["fall_budget"] = {**st.to_dict(), "info_ref": ref, "cap": cap}
+        info[info_keys.FALL_BUDGET] = {**st.to_dict(), "info_ref": ref, "cap": cap}
 
     def _teach(self, pb: Problem, models: Models, es: EntropySearch, cand: np.ndarray, best: dict, x: np.ndarray,
                info: dict) -> np.ndarray:
@@ -369,8 +369,8 @@ class ModelMethod(Method):
             else:
                 why = (f"repeat (within {d_near:.3f} box widths of a real trial): the most informative real trial; "
                        "no real trial elsewhere would grow the real-allowed set")
-        info["real_why"] = why
-        info["real_teach"] = rec
+        info[info_keys.REAL_WHY] = why
+        info[info_keys.REAL_TEACH] = rec
         return x
 
     def _expander(self, pb: Problem, models: Models, es: EntropySearch, cand: np.ndarray, Xr: np.ndarray,
@@ -478,7 +478,7 @@ class EntropySearchReal(ModelMethod):
                     reason = f"real candidates restricted to P_real(fall) <= {safety.p_fall_real:g}"
             best[s] = (x, a, a / scale)
             opt_info[s] = opt
-        info["timing"]["acquisition"] = time.perf_counter() - t3
+        info[info_keys.TIMING]["acquisition"] = time.perf_counter() - t3
         chosen = max(best, key=lambda s: best[s][1])  # ties -> the first listed (sim before real)
         x = best[chosen][0]
         x, chosen, reason = self._apply_source_rule(pb, models, u, best, x, chosen, reason, info)
@@ -547,13 +547,13 @@ class MultiFidelityES(EntropySearchReal):
                            chosen: str, reason: str, info: dict) -> tuple[np.ndarray, str, str]:
         rule = self.options.source_rule
         if rule == "dh" or "sim" not in u or "real" not in u:  # one source (e.g. sim only while a real trial is out)
-            info["source_rule"] = {"rule": rule, "why": "argmax of dH_i / u_i (4.21)"}
+            info[info_keys.SOURCE_RULE] = {"rule": rule, "why": "argmax of dH_i / u_i (4.21)"}
             return x, chosen, reason
         gamma = sim_threshold(u["sim"], u["real"], models.spec.std_err)
         _, v = models.gp.predict(x[None], np.zeros(1))
         sig = float(np.sqrt(v[0]))
         rec: dict[str, Any] = {"rule": rule, "sigma_sim": sig, "gamma": gamma, "source_dh": chosen}
-        info["source_rule"] = rec
+        info[info_keys.SOURCE_RULE] = rec
         if chosen == "real":
             rec["why"] = "argmax of dH_i / u_i (4.21) is real"
             return x, chosen, reason

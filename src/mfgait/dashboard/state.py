@@ -14,7 +14,7 @@ from datetime import UTC, datetime
 from typing import Any
 
 from mfgait.jsonsafe import to_jsonable
-from mfgait.study import Study, Trial, TrialState
+from mfgait.study import Study, Trial, TrialState, info_keys
 from mfgait.study.channel import KEY as CHANNEL_KEY
 
 
@@ -58,8 +58,8 @@ def trial_row(t: Trial) -> dict[str, Any]:
         "notes": a.get("notes", []),
         "seconds": _num(a.get("seconds")),
         "p_fall": p_fall(t),
-        "kld_raw": _num(t.info.get("kld_raw")),
-        "kld_filtered": _num(t.info.get("kld_filtered")),
+        "kld_raw": _num(t.info.get(info_keys.KLD_RAW)),
+        "kld_filtered": _num(t.info.get(info_keys.KLD_FILTERED)),
         "created": t.datetime_created,
         "finished": t.datetime_complete,
     })
@@ -72,8 +72,8 @@ def trial_rows(study: Study) -> list[dict[str, Any]]:
 def _timing(trials: list[Trial], source: str) -> dict[str, Any]:
     secs = [float(t.user_attrs["seconds"]) for t in trials
             if t.source == source and t.state == TrialState.COMPLETE and _num(t.user_attrs.get("seconds")) is not None]
-    props = [float(t.info["seconds_propose"]) for t in trials
-             if t.source == source and _num(t.info.get("seconds_propose")) is not None]
+    props = [float(t.info[info_keys.SECONDS_PROPOSE]) for t in trials
+             if t.source == source and _num(t.info.get(info_keys.SECONDS_PROPOSE)) is not None]
     return {"n": len(secs), "mean": sum(secs) / len(secs) if secs else None, "last": secs[-1] if secs else None,
             "propose_mean": sum(props) / len(props) if props else None}
 
@@ -86,12 +86,15 @@ def study_state(study: Study) -> dict[str, Any]:
     for t in trials:
         counts.setdefault(t.source, {st: 0 for st in TrialState.ALL})[t.state] += 1
     stop = study.stop.to_dict()
-    kld = [{"number": t.number, "raw": _num(t.info.get("kld_raw")), "filtered": _num(t.info.get("kld_filtered"))}
-           for t in trials if t.info.get("kld_raw") is not None or t.info.get("kld_filtered") is not None]
+    kld = [{"number": t.number, "raw": _num(t.info.get(info_keys.KLD_RAW)),
+            "filtered": _num(t.info.get(info_keys.KLD_FILTERED))}
+           for t in trials
+           if t.info.get(info_keys.KLD_RAW) is not None or t.info.get(info_keys.KLD_FILTERED) is not None]
     last_rec = None
     for t in reversed(trials):
-        if isinstance(t.info.get("recommendation"), dict):
-            last_rec = {"after_trials": t.info.get("n_history"), "at_trial": t.number, **t.info["recommendation"]}
+        if isinstance(t.info.get(info_keys.RECOMMENDATION), dict):
+            last_rec = {"after_trials": t.info.get(info_keys.N_HISTORY), "at_trial": t.number,
+                        **t.info[info_keys.RECOMMENDATION]}
             # the best observed real trial of that history, never a fall (also for records stored before falls
             # were left out of it)
             then = study.best_real([d for d in done if d.number < t.number])

@@ -30,7 +30,7 @@ from mfgait.experiment.sim_eval import PROBE_STREAM, REAL_STREAM, SIM_STREAM, Si
 from mfgait.experiment.study_setup import SimAsReal, protocol
 from mfgait.robot.base import RealBackend, RealRequest, RealResult, TrialFailed
 from mfgait.robot.operator import budget_text
-from mfgait.study import Study, Trial
+from mfgait.study import Study, Trial, info_keys
 
 MAX_CONSECUTIVE_FAILURES = 3
 
@@ -38,8 +38,8 @@ MAX_CONSECUTIVE_FAILURES = 3
 def real_fall_record(study: Study) -> tuple[list[float], list[bool]]:
     """The study's real trials proposed under the fall constraint (those whose proposal stored a predicted
     ``p_fall``), by number: their predictions and whether the robot fell (``user_attrs["fell"]``)."""
-    real = [t for t in study.complete_trials() if t.source == "real" and t.info.get("p_fall") is not None]
-    return [float(t.info["p_fall"]) for t in real], [bool(t.user_attrs.get("fell")) for t in real]
+    real = [t for t in study.complete_trials() if t.source == "real" and t.info.get(info_keys.P_FALL) is not None]
+    return [float(t.info[info_keys.P_FALL]) for t in real], [bool(t.user_attrs.get("fell")) for t in real]
 
 
 def real_fall_calibration(study: Study) -> FallCalibration | None:
@@ -204,10 +204,10 @@ class Learner:
             predicted_sim=pred_sim,
             predicted_real_band=self.band(pred_real),
             predicted_sim_band=self.band(pred_sim),
-            p_fall=trial.info.get("p_fall"),
+            p_fall=trial.info.get(info_keys.P_FALL),
             fall_check=None if (cal := real_fall_calibration(self.study)) is None else cal.to_dict(),
-            fall_budget=trial.info.get("fall_budget") and {k: v for k, v in trial.info["fall_budget"].items()
-                                                          if k not in ("info_ref", "cap")},
+            fall_budget=trial.info.get(info_keys.FALL_BUDGET) and {
+                k: v for k, v in trial.info[info_keys.FALL_BUDGET].items() if k not in ("info_ref", "cap")},
             penalty=costing.penalty(self.cfg, trial.params),
             n_real_done=self.n_real(),
             max_real=self.study.stop.max_real,
@@ -342,9 +342,9 @@ class Learner:
         if self.n_real() > 0:
             return
         budget = sim_budget(self.study)
-        if t.info.get("real_allowed") is False:  # the fall constraint allows no real trial anywhere yet
+        if t.info.get(info_keys.REAL_ALLOWED) is False:  # the fall constraint allows no real trial anywhere yet
             p_max = self.study.model_options.p_fall_real
-            why = str(t.info.get("real_reason") or "no point is safe enough for the robot yet")
+            why = str(t.info.get(info_keys.REAL_REASON) or "no point is safe enough for the robot yet")
             if budget is not None and budget < WARN_MIN_SIMS:
                 self.say(f"warning: no real trial is allowed yet ({why}): without real data the fall model puts "
                          f"P_real(fall) above [safety] p_fall_real = {p_max:g} everywhere until simulations show where "
@@ -372,9 +372,9 @@ class Learner:
         """One line per iteration (trial number, source, params, cost, KLD, real used, recommendation)."""
         params = " ".join(f"{v:7.4f}" for v in t.params.values())
         cost = f"{t.value:9.4f}" if t.value is not None else f"{t.state:>9}"
-        kr, kf = t.info.get("kld_raw"), t.info.get("kld_filtered")
+        kr, kf = t.info.get(info_keys.KLD_RAW), t.info.get(info_keys.KLD_FILTERED)
         kld = f"{_g(kr)}/{_g(kf)}"
-        rec = t.info.get("recommendation") or {}
+        rec = t.info.get(info_keys.RECOMMENDATION) or {}
         if rec.get("x") is not None and rec.get("mean") is not None:
             rx = "[" + ", ".join(f"{v:.3f}" for v in rec["x"]) + "]"
             rtxt = f"{rx} -> {self.rec_text(rec)}"
@@ -389,15 +389,15 @@ class Learner:
         real = f"{self.n_real()}/{max_real if max_real is not None else '-'}"
         ratio = source_ratio(t.info)
         real += f" {ratio:5.2f}" if ratio is not None else "      "
-        pf = t.info.get("p_fall")
+        pf = t.info.get(info_keys.P_FALL)
         if pf is not None:
             rtxt += f"  P(fall) {float(pf):.3f}"
             if rec.get("p_fall") is not None:
                 rtxt += f" (rec {float(rec['p_fall']):.3f})"
-        fb = t.info.get("fall_budget")
+        fb = t.info.get(info_keys.FALL_BUDGET)
         if fb and t.source == "real":  # the budget as it stood before this real trial
             rtxt += f"  budget {fb['spent']:.2f}/{fb['budget']:g} spent, {fb['remaining']:.2f} left"
-        ask = t.info.get("seconds_propose")
+        ask = t.info.get(info_keys.SECONDS_PROPOSE)
         timing = f"{seconds:.1f} s" + (f", ask {ask:.1f} s" if isinstance(ask, int | float) else "")
         self.say(f"{t.number:3d}  {t.source:<6}  {params:<30}  {cost}  {kld:<15} {real:>5}  {rtxt}"
                  f"  ({timing}){'  ' + note if note else ''}")
@@ -493,7 +493,7 @@ def _trace(exc: BaseException) -> dict[str, str]:
 
 def _stored_prediction(trial: Trial, source: str) -> tuple[float, float] | None:
     """The proposal's own (mean, std) of the cost of ``source`` at the trial (same model as the proposal)."""
-    pred = (trial.info.get("predicted") or {}).get(source)
+    pred = (trial.info.get(info_keys.PREDICTED) or {}).get(source)
     if isinstance(pred, list | tuple) and len(pred) == 2 and all(isinstance(v, int | float) for v in pred):
         return float(pred[0]), float(pred[1])
     return None
@@ -526,7 +526,7 @@ def no_real_reason(study: Study) -> str | None:
     if last is None:
         return "no proposal yet"
     stop = f"; the study stopped first ({study.stop_reason})" if study.stop_reason else ""
-    if last.info.get("real_allowed") is False:
+    if last.info.get(info_keys.REAL_ALLOWED) is False:
         return (f"the fall constraint allowed none up to the last proposal (#{last.number}: "
                 f"{last.info.get('real_reason') or 'no point safe enough'}){stop}")
     r = source_ratio(last.info)

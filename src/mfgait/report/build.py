@@ -19,6 +19,7 @@ from mfgait.report.data import StudyData
 from mfgait.report.html import write_index
 from mfgait.report.posterior import posterior_snapshot, snapshot_iterations
 from mfgait.report.series import cumulative_counts, kld_series, summarize
+from mfgait.study import info_keys
 
 MIN_FOR_SURFACES = 1
 
@@ -51,7 +52,7 @@ def study_recommendation(data: StudyData) -> dict | None:
         return {"x": x, "mean": None, "std": None, "best_observed_x": x, "best_observed_y": float(best["cost"]),
                 "origin": f"best real trial without a fall, #{best['number']} (Random Search)"}
     for t in sorted(data.trials, key=lambda t: t.number, reverse=True):
-        stored = t.info.get("recommendation")
+        stored = t.info.get(info_keys.RECOMMENDATION)
         if isinstance(stored, dict) and stored.get("x") is not None:
             return dict(stored, origin=f"stored with trial {t.number}")
     return None

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from mfgait.report.data import StudyData, TrialRecord
 from mfgait.report.series import sim_falls
+from mfgait.study import info_keys
 
 CAPTIONS = {
     "posterior_final": (
@@ -104,8 +105,8 @@ def trial_notes(t: TrialRecord) -> list[str]:
         notes.append("re-run")
     if t.origin in ORIGIN_NOTE:
         notes.append(ORIGIN_NOTE[t.origin])
-    if t.info.get("note"):
-        notes.append(str(t.info["note"]))
+    if t.info.get(info_keys.NOTE):
+        notes.append(str(t.info[info_keys.NOTE]))
     return notes
 
 

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from mfgait.report.data import StudyData
+from mfgait.study import info_keys
 from mfgait.study.model_view import lower_bound
 
 
@@ -88,8 +89,8 @@ def stored_recommendation_record(data: StudyData, iteration: int) -> dict | None
     (``info["n_history"]`` complete trials).
     """
     for t in data.trials:
-        rec = t.info.get("recommendation")
-        if t.info.get("n_history") == iteration and isinstance(rec, dict) and rec.get("x") is not None:
+        rec = t.info.get(info_keys.RECOMMENDATION)
+        if t.info.get(info_keys.N_HISTORY) == iteration and isinstance(rec, dict) and rec.get("x") is not None:
             return rec
     return None
 
@@ -129,7 +130,7 @@ def posterior_snapshot(data: StudyData, iteration: int, resolution: int = 35) ->
     rec_record = None
     if view.number is not None:
         t = next((t for t in data.trials if t.number == view.number), None)
-        r = None if t is None else t.info.get("recommendation")
+        r = None if t is None else t.info.get(info_keys.RECOMMENDATION)
         rec_record = r if isinstance(r, dict) and r.get("x") is not None else None
     elif last and isinstance(data.extra.get("recommendation_now"), dict):
         now = data.extra["recommendation_now"]

@@ -13,6 +13,7 @@ import numpy as np
 
 from mfgait.bo.stopping import kld_filter
 from mfgait.report.data import StudyData, TrialRecord
+from mfgait.study import info_keys
 
 SOURCES = ("sim", "real")
 
@@ -85,7 +86,7 @@ def kld_series(data: StudyData, eps: float | None = None) -> KLDSeries:
     for n_done, t in enumerate(data.complete(), start=1):
         raw = _raw_kld(t.info)
         if raw is not None:
-            rows.append((n_done, t.number, raw, t.info.get("kld_filtered"), t.source))
+            rows.append((n_done, t.number, raw, t.info.get(info_keys.KLD_FILTERED), t.source))
     raw = np.array([r[2] for r in rows], dtype=float)
     stored = [r[3] for r in rows]
     from_storage = bool(rows) and all(s is not None for s in stored)
@@ -170,7 +171,7 @@ class Summary:
 def latest_recommendation(data: StudyData) -> dict | None:
     """The recommendation stored with the latest trial that has one."""
     for t in sorted(data.trials, key=lambda t: t.number, reverse=True):
-        rec = t.info.get("recommendation")
+        rec = t.info.get(info_keys.RECOMMENDATION)
         if isinstance(rec, dict) and rec.get("x") is not None:
             return rec
     return None

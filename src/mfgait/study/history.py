@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from mfgait.bo import FallData
+from mfgait.study import info_keys
 from mfgait.study.trial import Trial
 
 FALL_MODES = ("clip", "constraint")
@@ -92,6 +93,6 @@ def model_data(done: Sequence[Trial], d: int, mode: str
 def last_kld_filtered(done: Sequence[Trial]) -> float | None:
     """The filtered KLD (5.14), (5.15) stored by the newest of the complete trials ``done`` that has one."""
     for t in reversed(done):
-        if t.info.get("kld_filtered") is not None:
-            return float(t.info["kld_filtered"])
+        if t.info.get(info_keys.KLD_FILTERED) is not None:
+            return float(t.info[info_keys.KLD_FILTERED])
     return None

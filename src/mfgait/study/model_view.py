@@ -33,6 +33,7 @@ from mfgait.bo import FallData, ModelSpec
 from mfgait.bo.cost_transform import band as cost_band
 from mfgait.bo.methods import Models, Problem
 from mfgait.bo.options import ModelOptions
+from mfgait.study import info_keys
 from mfgait.study.history import has_cost, model_data
 from mfgait.study.trial import Trial, TrialState
 
@@ -148,8 +149,8 @@ def _started(t: Trial) -> str:
 
 def _newest_fit_before(trials: list[Trial], moment: str) -> dict | None:
     for t in sorted(trials, key=lambda t: t.number, reverse=True):
-        if _started(t) < moment and isinstance(t.info.get("fitted_spec"), dict):
-            return dict(t.info["fitted_spec"])
+        if _started(t) < moment and isinstance(t.info.get(info_keys.FITTED_SPEC), dict):
+            return dict(t.info[info_keys.FITTED_SPEC])
     return None
 
 
@@ -179,8 +180,8 @@ def at_trial(trials: list[Trial], number: int, setup: ModelSetup) -> ModelView:
         raise KeyError(f"no trial number {number} among the study's {len(trials)} trials")
     moment = _started(t)
     done = _complete_at(trials, moment, inclusive=False)
-    if t.origin == "proposed" and isinstance(t.info.get("fitted_spec"), dict):
-        return _view(setup, done, dict(t.info["fitted_spec"]), "proposal", number)
+    if t.origin == "proposed" and isinstance(t.info.get(info_keys.FITTED_SPEC), dict):
+        return _view(setup, done, dict(t.info[info_keys.FITTED_SPEC]), "proposal", number)
     if t.origin == "proposed" and not setup.model.fit:
         return _view(setup, done, None, "fixed", number)
     fitted = _newest_fit_before(trials, moment)
@@ -213,6 +214,6 @@ def after(trials: list[Trial], n_complete: int | None, setup: ModelSetup) -> Mod
     else:
         asked = [t for t in trials if t.origin == "proposed" and moment < _started(t) < nxt]
     for t in sorted(asked, key=lambda t: t.number):
-        if isinstance(t.info.get("fitted_spec"), dict) or not setup.model.fit:
+        if isinstance(t.info.get(info_keys.FITTED_SPEC), dict) or not setup.model.fit:
             return at_trial(trials, t.number, setup)
     return _view(setup, done, _newest_fit_before(trials, moment), "previous proposal", None)

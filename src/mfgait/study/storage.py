@@ -51,6 +51,7 @@ from pathlib import Path
 from typing import Any
 
 from mfgait.errors import StorageError, TrialStateError
+from mfgait.study import info_keys
 from mfgait.study.trial import StudyInputError, Trial, TrialState, now_iso
 
 APP_ID = "mfgait-study"
@@ -167,7 +168,7 @@ def _fitted_spec_of(info_text: str | None) -> str | None:
         info = json.loads(info_text) if info_text is not None else None
     except ValueError:
         return None
-    spec = info.get("fitted_spec") if isinstance(info, dict) else None
+    spec = info.get(info_keys.FITTED_SPEC) if isinstance(info, dict) else None
     return dumps(spec) if isinstance(spec, dict) else None
 
 
@@ -398,7 +399,7 @@ class StudyStore:
     def _insert(self, c: sqlite3.Connection, number: int, state: str, source: str, params: dict, origin: str,
                 info: dict) -> None:
         now = now_iso()
-        spec = info.get("fitted_spec")
+        spec = info.get(info_keys.FITTED_SPEC)
         c.execute(
             "INSERT INTO trials (number, state, source, params, origin, created, started, info, fitted_spec) "
             "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",

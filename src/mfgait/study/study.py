@@ -42,7 +42,7 @@ from mfgait.bo.fall_budget import state as fall_budget_state
 from mfgait.bo.options import MethodOptions, ModelOptions
 from mfgait.errors import StorageError, TrialStateError
 from mfgait.jsonsafe import to_jsonable as _jsonable
-from mfgait.study import channel, history, model_view, settings, storage
+from mfgait.study import channel, history, info_keys, model_view, settings, storage
 from mfgait.study.history import FALL_MODES, fall_outcome, probe_outcome
 from mfgait.study.storage import encode as _check_json
 from mfgait.study.trial import StudyInputError, Trial, TrialState
@@ -245,11 +245,11 @@ class Study:
         if b is None or self.options.get("falls") != "constraint":
             return None
         done = self.complete_trials() if done is None else done
-        real = [t for t in done if t.source == "real" and t.info.get("p_fall") is not None]
+        real = [t for t in done if t.source == "real" and t.info.get(info_keys.P_FALL) is not None]
         n_real = sum(1 for t in done if t.source == "real")
         horizon = self.stop.max_real
         left = None if horizon is None else max(0, int(horizon) - n_real)
-        return fall_budget_state(float(b), [float(t.info["p_fall"]) for t in real],
+        return fall_budget_state(float(b), [float(t.info[info_keys.P_FALL]) for t in real],
                                  [bool(t.user_attrs.get("fell")) for t in real], left, horizon)
 
     def best_real(self, done: list[Trial] | None = None) -> Trial | None:
@@ -401,7 +401,8 @@ class Study:
                                 np.array([t.delta for t in pend], dtype=int))
         prop = propose(self.method, bounds, dict(self.sources), self.model_for_fit(), X, delta, y,
                        np.random.default_rng([self.seed, number]), opts, **extra)
-        fantasized = [{"number": t.number, **f} for t, f in zip(pend, prop.info.pop("fantasized", []), strict=True)]
+        fantasized = [{"number": t.number, **f}
+                      for t, f in zip(pend, prop.info.pop(info_keys.FANTASIZED, []), strict=True)]
         t_prop = time.perf_counter() - t0
         x = np.asarray(prop.x, dtype=float).reshape(-1)
         if x.shape != (d,) or not np.all(np.isfinite(x)):
@@ -413,7 +414,8 @@ class Study:
         if prop.source not in self.sources:
             raise RuntimeError(f"method {self.method!r} proposed source {prop.source!r}, not one of {self.sources}")
         t0 = time.perf_counter()
-        fitted = prop.info.get("fitted_spec")  # with a MAP fit: the proposal's hyperparameters, not a second fit
+        # with a MAP fit: the proposal's hyperparameters, not a second fit
+        fitted = prop.info.get(info_keys.FITTED_SPEC)
         # the proposal's own models (cost GP of the complete data, fall classifier) when they were built as
         # recommend builds them (one BLAS thread), so the record is the same as from a rebuild
         reuse = prop.models if opts.blas_threads == 1 else None
@@ -421,7 +423,7 @@ class Study:
                                             ModelSpec.from_dict(dict(fitted)) if fitted else None, falls, reuse,
                                             best=self.best_real(done))
         t_rec = time.perf_counter() - t0
-        raw = prop.info.get("dH_selected")
+        raw = prop.info.get(info_keys.DH_SELECTED)
         kld_f = None
         if raw is not None and math.isfinite(float(raw)):
             kld_f = kld_filter_update(history.last_kld_filtered(done), float(raw), self.stop.v, self.stop.filter)
@@ -439,8 +441,8 @@ class Study:
             "seconds_recommend": t_rec,
         })
         if fantasized or only_sources is not None:
-            info["fantasized"] = fantasized
-            info["only_sources"] = None if only_sources is None else list(only_sources)
+            info[info_keys.FANTASIZED] = fantasized
+            info[info_keys.ONLY_SOURCES] = None if only_sources is None else list(only_sources)
         params = {n: float(v) for n, v in zip(self.param_names, x, strict=True)}
         self._store.add_trial(TrialState.RUNNING, prop.source, params, _ORIGIN_PROPOSED, info, number=number)
         return self.trial(number)
