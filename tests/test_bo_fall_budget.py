@@ -129,3 +129,13 @@ def test_toy_study_spends_its_budget_as_stated_and_shows_it(tmp_path):
     assert "fall budget: " in text.split("stopped:")[-1]
     st = s.fall_budget()
     assert st is not None and st.spent == pytest.approx(sum(p_before))
+    n_real = sum(1 for t in done if t.source == "real")
+    assert st.left == 8 - n_real and st.share == pytest.approx(st.remaining / max(1, st.left)) or st.exhausted
+    # the dashboard's model document and the report's summary table carry it
+    from mfgait.dashboard.model import model_view
+    from mfgait.report.html import _summary_rows
+
+    doc, _ = model_view(s)
+    assert doc["fall_budget"]["spent"] == pytest.approx(st.spent)
+    rows = "".join(_summary_rows(s.param_names, {"fall_budget": st.to_dict()}))
+    assert "fall budget" in rows and f"{st.spent:.2g}"[:3] in rows

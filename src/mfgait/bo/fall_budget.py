@@ -102,7 +102,7 @@ def state(budget: float, p_fall: np.ndarray, fell: np.ndarray, left: int | None,
     f = np.asarray(fell, dtype=bool).reshape(-1)
     s, surprise = spent(p, f)
     h = DEFAULT_HORIZON if horizon is None else max(1, int(horizon))
-    lft = max(1, h - p.size) if left is None else max(1, int(left))
+    lft = max(0, h - p.size) if left is None else max(0, int(left))
     return BudgetState(float(budget), s, surprise, int(p.size), int(f.sum()), lft, certain(budget, h))
 
 

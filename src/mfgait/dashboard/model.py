@@ -61,10 +61,11 @@ def model_view(study: Study) -> tuple[dict[str, Any], ModelView | None]:
     rec_band = None
     if rec and rec.get("mean") is not None:
         rec_band = band_of_moments(view.transform, rec["mean"], rec.get("std") or 0.0)
+    budget = study.fall_budget(done)
     out.update(recommendation=rec, recommendation_band=rec_band, transform=view.transform,
                hyperparameters=view.hyperparameters, p_fall_real=view.p_fall_real,
                observed_range=[float(min(known)), float(max(known))] if known else None,
-               band_level=BAND_LEVEL)
+               band_level=BAND_LEVEL, fall_budget=None if budget is None else budget.to_dict())
     d = len(names)
     if d == 2:
         gx = np.linspace(bounds[0, 0], bounds[0, 1], GRID)

@@ -111,6 +111,7 @@ def build_report(
             "bounds": np.asarray(data.bounds).tolist(),
             "costs": data.costs,
             **summary.to_dict(),
+            "fall_budget": data.extra.get("fall_budget"),
             "kld": {
                 "iterations": len(series.raw),
                 "eps": series.eps,

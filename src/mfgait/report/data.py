@@ -172,7 +172,8 @@ def study_to_data(study: Any, path: str) -> StudyData:
         costs=dict(study.sources),
         penalty=dict(penalty) if isinstance(penalty, dict) else None,
         extra={"name": getattr(study, "name", None), "seed": getattr(study, "seed", None), "options": options,
-               "recommendation_now": study.recommend()},
+               "recommendation_now": study.recommend(),
+               "fall_budget": None if (fb := study.fall_budget()) is None else fb.to_dict()},
         model_after=_ModelsOfFile(path) if path else None,
     )
 

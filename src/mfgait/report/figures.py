@@ -461,7 +461,10 @@ def draw_posterior_sequence(data: StudyData, snaps: list[PosteriorSnapshot]) -> 
                       "real data only: none yet (the prior)", fontsize=8)
         row3d += [ax2, ax3]
     fig.legend(handles=_first_drawn(top + row3d), loc="outside lower center", ncols=6, fontsize=8)
-    fig.suptitle("GP posterior of the real cost over iterations", fontsize=10)
+    fb = data.extra.get("fall_budget")
+    budget = "" if not fb or not any(sn.p_fall is not None for sn in snaps) else (
+        f"\nfall budget: {fb['spent']:.2f} of {fb['budget']:g} expected real falls spent, {fb['remaining']:.2f} left")
+    fig.suptitle("GP posterior of the real cost over iterations" + budget, fontsize=10)
     return fig
 
 
@@ -505,6 +508,10 @@ def draw_posterior_final(data: StudyData, snap: PosteriorSnapshot) -> Figure:
     ax2.set_title(f"posterior {centre} (colour) and {what} of its 90 % band (labelled grey contours)"
                   if what != "std" else "posterior mean (colour) and std (labelled grey contours)", fontsize=9)
     drawn_legend(ax2, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.11), ncols=3)
+    fb = data.extra.get("fall_budget")
+    if fb and snap.p_fall is not None:
+        fig.suptitle(f"fall budget: {fb['spent']:.2f} of {fb['budget']:g} expected real falls spent, "
+                     f"{fb['remaining']:.2f} left", fontsize=9)
     return fig
 
 

@@ -195,6 +195,12 @@ def _summary_rows(names: list[str], summary: dict) -> list[str]:
     )
     rows.append(f"<tr><th>total cost (sum of u_i)</th><td>{e(_fmt(summary.get('total_cost')))}</td></tr>")
     rows.append(f"<tr><th>stop reason</th><td>{e(summary.get('stop_reason') or 'not stopped (in progress)')}</td></tr>")
+    fb = summary.get("fall_budget")
+    if fb:
+        rows.append(f"<tr><th>fall budget</th><td>{e(_fmt(fb['spent'], 2))} of {e(_fmt(fb['budget'], 2))} expected "
+                    f"real falls spent, {e(_fmt(fb['remaining'], 2))} left (predicted P(fall) of the real trials made"
+                    + (f", {e(_fmt(fb['surprise'], 2))} of it for falls the model did not predict" if fb.get("surprise")
+                       else "") + ")</td></tr>")
     rec = summary.get("recommendation")
     if rec:
         if rec.get("mean") is None:

@@ -15,6 +15,14 @@ let opKey = null;        // what the operator panel was built for (rebuilt only 
 let videoJob = null;     // {number, params} of the video being shown
 
 // ------------------------------------------------------------------ helpers
+// the study's fall budget (mfgait.bo.fall_budget.BudgetState.to_dict) in words
+function budgetText(b) {
+  let t = `fall budget: ${fmt(b.spent, 2)} of ${fmt(b.budget, 2)} expected falls spent, ${fmt(b.remaining, 2)} left for ${b.left} real trials`;
+  if (b.surprise) t += ` (of it ${fmt(b.surprise, 2)} for falls the model did not predict)`;
+  if (b.exhausted) t += `; spent: real trials only where P(fall) <= ${fmt(b.p_certain, 4)}`;
+  return t;
+}
+
 function el(tag, attrs, ...kids) {
   const e = document.createElement(tag);
   for (const [k, v] of Object.entries(attrs || {})) {
@@ -202,6 +210,7 @@ function predictionTable(req) {
   if (req.j_max !== null && req.j_max !== undefined) rows.push(["J_max (fall)", fmt(req.j_max)]);
   if (req.p_fall !== null && req.p_fall !== undefined) rows.push(["fall risk p_fall", fmt(req.p_fall, 3)]);
   if (req.disturbance) rows.push(["DISTURBANCE to apply", `${req.disturbance.name}: ${req.disturbance.instruction}`]);
+  if (req.fall_budget) rows.push(["fall budget", budgetText(req.fall_budget)]);
   if (req.fall_check) rows.push(["real falls so far", `${req.fall_check.observed} of ${req.fall_check.n} (the fall model expected ${fmt(req.fall_check.expected, 2)})` + (req.fall_check.under_predicts ? ` · WARNING: P = ${fmt(req.fall_check.p_value, 3)}, the model under-predicts this robot's falls` : "")]);
   return el("table", { class: "pred", id: "op-pred" }, ...rows.map(([k, v]) => el("tr", {}, el("th", {}, k), el("td", { class: "num" }, v))));
 }
@@ -430,7 +439,8 @@ function renderModel() {
     if (M.p_fall) plots.push(heatmap("P_real(fall) of the fall model", M.p_fall, M.x, M.y, M.names, M.points, rec && rec.x, pendX, M.safe_boundary));
     box.replaceChildren(...plots);
     legend.textContent = `${M.n_history} observations · ○ simulation · ■ real (red: fell) · ☆ recommendation · dashed ring: pending real trial` +
-      (M.p_fall ? ` · dashed orange: safe-set boundary P_real(fall) = ${fmt(M.p_fall_real, 3)} (real experiments only inside)` : "");
+      (M.p_fall ? ` · dashed orange: safe-set boundary P_real(fall) = ${fmt(M.p_fall_real, 3)} (real experiments only inside)` : "") +
+      (M.p_fall && M.fall_budget ? ` · ${budgetText(M.fall_budget)}` : "");
   } else if (M.kind === "slices") {
     box.replaceChildren(...M.slices.map((sl, i) => slicePlot(sl, M.center, i)));
     legend.textContent = `${M.n_history} observations · real-cost median and its 90 % band (orange), simulated-cost mean (blue, dashed), through the recommendation (red)`;
