@@ -130,8 +130,14 @@ def test_study_options_and_clip_mode_reproduce_the_thesis(tmp_path):
     cfg = make_cfg(tmp_path)
     o = study_options(cfg, "mfes")
     assert o["falls"] == "constraint" and o["transform"] == "log" and o["p_fall_real"] == 0.05
+    assert o["fall_budget"] == 0.5 and o["real_teach"] is True and o["fall_model"] == {"fit_err": True}
     o = study_options(make_cfg(tmp_path, falls="clip"), "mfes")
     assert o["falls"] == "clip" and o["transform"] == "identity" and "p_fall_real" not in o
+    # the thesis's behaviour: no fall model, so no budget, no teach rule, no error fit
+    assert not {"fall_budget", "real_teach", "fall_model"} & set(o)
+    # the per-trial gate alone, as before the budget
+    o = study_options(make_cfg(tmp_path, safety={"fall_budget": "none", "fit_fall_error": False}), "mfes")
+    assert not {"fall_budget", "real_teach", "fall_model"} & set(o) and o["p_fall_real"] == 0.05
 
 
 @pytest.mark.parametrize("section,key,value,match", [
