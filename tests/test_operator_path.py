@@ -317,3 +317,34 @@ def test_report_posterior_colours_on_a_log_scale_to_the_observed_range(mfes_to_t
         bar = next(cs.colorbar for cs in sets if cs.colorbar is not None)
         assert "observed range" in bar.ax.get_ylabel()
         assert sorted(ln.get_ydata()[0] for ln in bar.ax.lines) == pytest.approx([y.min(), y.max()])
+
+
+@pytest.mark.parametrize("falls, stop, answers", [
+    # the toy's first real proposal is #12 (constraint, the default) or #9 (clip), measured with this seed
+    ("constraint", {"max_iter": 20, "max_real": 2}, "skip\n" + "\n15\n\n" * 2),
+    ("clip", {"max_iter": 30, "max_real": 3}, "skip\n" + "\n15\n\n" * 3),
+])
+def test_a_declined_real_point_keeps_the_next_real_proposals_away(tmp_path, capsys, falls, stop, answers):
+    cfg = write_config(tmp_path / "toy.toml", cost={"falls": falls}, stop=stop)
+    db = tmp_path / "s.db"
+    code, out, _ = run_cli(["learn", cfg, "--study", db], answers, capsys)
+    assert code == 0, out
+    with Study.load(db) as s:
+        real = [t for t in s.trials if t.source == "real"]
+        declined, later = real[0], real[1:]
+        assert declined.state == "fail" and declined.user_attrs["declined"] is True
+        X, delta, y, fall_data = s.model_data()
+        last = s.trials[-1].info
+    xd = np.array(list(declined.params.values()))
+    width = 4.0  # both parameters in [0, 4]
+    for t in later:  # none next to the declined point (it used to be proposed again, at distance 0 to 0.01)
+        assert np.max(np.abs(np.array(list(t.params.values())) - xd)) / width >= 0.1, (t.number, t.params)
+    if falls == "constraint":  # a real fall of the fall model there, no cost
+        rows = [i for i in range(len(fall_data)) if np.allclose(fall_data.X[i], xd) and fall_data.delta[i] == 1]
+        assert rows and fall_data.k[rows[0]] == 1 and fall_data.n[rows[0]] == 1
+        assert not any(np.allclose(x, xd) for x in X[delta == 1])
+    else:  # clip mode: a real cost J_max = 45 there
+        pairs = zip(X[delta == 1], y[delta == 1], strict=True)
+        assert later and any(np.allclose(x, xd) and v == pytest.approx(45.0) for x, v in pairs)
+    assert last["declined"]["trials"] == [declined.number]
+    assert "declined by the operator" in out and "counted as a real fall" in out

@@ -232,8 +232,15 @@ class Learner:
             result.detail["edited_from"] = trial.number
             trial = edited
         if result.kind == "skip":
-            done = self.study.fail(trial, "skipped by the operator", user_attrs={"skipped": True, **result.detail})
-            self.progress(done, "skipped by the operator (trial marked failed)", time.perf_counter() - t0)
+            attrs = {"skipped": True, **result.detail}
+            note = "skipped by the operator (trial marked failed)"
+            if result.detail.get("when") == "before the trial":  # declined: the gains judged unsafe or impossible
+                attrs.update(declined=True, j_max=costing.j_max(self.cfg, "real"))
+                note = ("declined by the operator (trial marked failed; counted as a real fall "
+                        + ("of the fall model" if self.study.fall_mode == "constraint" else "at J_max")
+                        + ", so the next real proposals keep away from it)")
+            done = self.study.fail(trial, "skipped by the operator", user_attrs=attrs)
+            self.progress(done, note, time.perf_counter() - t0)
             return True
         try:
             value, attrs = costing.real_value(self.cfg, trial.params, result.cost, result.fell)

@@ -8,7 +8,8 @@ operator gives the result, one of
 - a measured cost: a number, or ``cost <number>`` (the integral of |e_P|, without the penalty),
 - ``fall``: the robot fell (a fall of the fall model, or with ``[cost] falls = "clip"`` the clipped cost J_max,
   Eq. 5.11/5.12),
-- ``skip``: no result (the trial is marked failed, learning goes on),
+- ``skip``: no result (the trial is marked failed, learning goes on); a skip before the trial declines the
+  gains, which the learner counts as a real fall there (``mfgait.study.history.model_data``),
 - ``abort``: stop (the trial is abandoned; rerun ``mfgait learn`` to go on).
 
 Each result is shown with the value that will be stored and must be confirmed (Enter or ``y``): the value
@@ -210,7 +211,8 @@ class OperatorConsole:
         self._publish("proposed", request)
         edited: dict[str, float] | None = None
         while True:
-            answer = self._read("Press Enter to start the trial, or type 'skip' or 'abort': ")
+            answer = self._read("Press Enter to start the trial, or type 'skip' (decline these gains: counted as a "
+                                "real fall, the next proposals keep away from them) or 'abort': ")
             if isinstance(answer, dict):  # from the dashboard (validated by the study)
                 if answer["action"] == "approve":
                     if answer.get("params") and answer["params"] != request.params:

@@ -50,13 +50,37 @@ def probe_outcome(t: Trial) -> tuple[int, int] | None:
     return min(int(ua["probe_falls"]), n), n
 
 
+def is_declined(t: Trial) -> bool:
+    """A real trial the operator skipped before running it (``user_attrs["declined"]``, a failed trial): the
+    operator judged the gains unsafe or impossible, which the model counts as a real fall (:func:`model_data`)."""
+    return t.source == "real" and t.state == "fail" and t.user_attrs.get("declined") is True
+
+
+def declined_at(trials: Sequence[Trial], moment: str | None = None) -> list[Trial]:
+    """The declined real trials (:func:`is_declined`) of ``trials`` finished before ``moment`` (all if None)."""
+    return [t for t in trials if is_declined(t) and (moment is None or (t.datetime_complete or "") < moment)]
+
+
+# A real MF-ES proposal closer than this to a declined real trial (in every parameter, as a fraction of its
+# range) is replaced by a simulation (Study.ask): the neighbourhood an operator's "unsafe or impossible" is taken
+# to cover, whatever the models make of the skip. A chosen value (a tenth of each range), not fitted to any run.
+DECLINED_RADIUS = 0.1
+
+
+def near_declined(x: np.ndarray, declined: Sequence[Trial], bounds: np.ndarray) -> list[Trial]:
+    """The declined trials within DECLINED_RADIUS of ``x`` in every parameter (as a fraction of its range)."""
+    width = np.asarray(bounds, dtype=float)[:, 1] - np.asarray(bounds, dtype=float)[:, 0]
+    x = np.asarray(x, dtype=float).reshape(-1)
+    return [t for t in declined if np.max(np.abs(x - np.asarray(t.x, dtype=float)) / width) < DECLINED_RADIUS]
+
+
 def has_cost(t: Trial) -> bool:
     """Whether a complete trial enters the cost data in ``constraint`` mode (not when all its runs fell)."""
     o = fall_outcome(t)
     return o is None or o[0] < o[1]
 
 
-def model_data(done: Sequence[Trial], d: int, mode: str
+def model_data(done: Sequence[Trial], d: int, mode: str, declined: Sequence[Trial] = ()
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, FallData | None]:
     """(X, delta, y) of the cost model and the fall data of the complete trials ``done`` (d parameters).
 
@@ -65,16 +89,23 @@ def model_data(done: Sequence[Trial], d: int, mode: str
     cost and is left out of (X, delta, y); every trial with a fall outcome (:func:`fall_outcome`) enters
     the fall data; a partly fallen simulation batch enters both (its told value is the cost of the runs
     that did not fall, see ``mfgait.experiment.costing``); the robustness probes of simulated trials
-    (:func:`probe_outcome`) are the fall data's ``probe``."""
+    (:func:`probe_outcome`) are the fall data's ``probe``.
+
+    ``declined``: real trials the operator skipped before running them (:func:`is_declined`), counted as a real
+    fall there: in ``constraint`` mode a real fall outcome (1 of 1) of the fall model, so the real queries keep
+    off that neighbourhood as off a fall; in ``clip`` mode, which has no fall model, a real cost J_max (the
+    thesis's value of a fall, 5.11/5.12, stored with the skip as ``j_max``), which makes the neighbourhood
+    expensive for the real source. A study without declined trials is split exactly as before."""
     if mode != "constraint":
         keep, outs = list(done), []
+        keep += [t for t in declined if isinstance(t.user_attrs.get("j_max"), int | float)]
     else:
         pairs = [(t, fall_outcome(t)) for t in done]
         keep = [t for t, o in pairs if o is None or o[0] < o[1]]
-        outs = [(t, o) for t, o in pairs if o is not None]
+        outs = [(t, o) for t, o in pairs if o is not None] + [(t, (1, 1)) for t in declined]
     X = np.array([t.x for t in keep], dtype=float).reshape(-1, d)
     delta = np.array([t.delta for t in keep], dtype=int)
-    y = np.array([t.value for t in keep], dtype=float)
+    y = np.array([float(t.user_attrs["j_max"]) if is_declined(t) else t.value for t in keep], dtype=float)
     if mode != "constraint":
         return X, delta, y, None
     probes = [(t, o) for t in done if (o := probe_outcome(t)) is not None]

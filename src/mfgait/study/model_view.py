@@ -34,7 +34,7 @@ from mfgait.bo.cost_transform import band as cost_band
 from mfgait.bo.methods import Models, Problem
 from mfgait.bo.options import ModelOptions
 from mfgait.study import info_keys
-from mfgait.study.history import has_cost, model_data
+from mfgait.study.history import declined_at, has_cost, model_data
 from mfgait.study.trial import Trial, TrialState
 
 _END = "\uffff"  # after every ISO timestamp
@@ -154,8 +154,9 @@ def _newest_fit_before(trials: list[Trial], moment: str) -> dict | None:
     return None
 
 
-def _view(setup: ModelSetup, done: list[Trial], fitted: dict | None, how: str, number: int | None) -> ModelView:
-    X, delta, y, falls = model_data(done, setup.d, setup.fall_mode)
+def _view(setup: ModelSetup, done: list[Trial], fitted: dict | None, how: str, number: int | None,
+          declined: list[Trial] = ()) -> ModelView:
+    X, delta, y, falls = model_data(done, setup.d, setup.fall_mode, declined)
     spec = setup.model
     gp_spec = None
     if fitted is not None:
@@ -180,12 +181,13 @@ def at_trial(trials: list[Trial], number: int, setup: ModelSetup) -> ModelView:
         raise KeyError(f"no trial number {number} among the study's {len(trials)} trials")
     moment = _started(t)
     done = _complete_at(trials, moment, inclusive=False)
+    skipped = declined_at(trials, moment)
     if t.origin == "proposed" and isinstance(t.info.get(info_keys.FITTED_SPEC), dict):
-        return _view(setup, done, dict(t.info[info_keys.FITTED_SPEC]), "proposal", number)
+        return _view(setup, done, dict(t.info[info_keys.FITTED_SPEC]), "proposal", number, skipped)
     if t.origin == "proposed" and not setup.model.fit:
-        return _view(setup, done, None, "fixed", number)
+        return _view(setup, done, None, "fixed", number, skipped)
     fitted = _newest_fit_before(trials, moment)
-    return _view(setup, done, fitted, "previous proposal", None)
+    return _view(setup, done, fitted, "previous proposal", None, skipped)
 
 
 def after(trials: list[Trial], n_complete: int | None, setup: ModelSetup) -> ModelView:
@@ -216,4 +218,5 @@ def after(trials: list[Trial], n_complete: int | None, setup: ModelSetup) -> Mod
     for t in sorted(asked, key=lambda t: t.number):
         if isinstance(t.info.get(info_keys.FITTED_SPEC), dict) or not setup.model.fit:
             return at_trial(trials, t.number, setup)
-    return _view(setup, done, _newest_fit_before(trials, moment), "previous proposal", None)
+    skipped = declined_at(trials, None if moment == _END else (moment + "\uffff" if moment else ""))  # inclusive
+    return _view(setup, done, _newest_fit_before(trials, moment), "previous proposal", None, skipped)

@@ -25,6 +25,7 @@ stored study unchanged.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import numbers
 import time
@@ -229,10 +230,11 @@ class Study:
         return history.fall_mode(self.options)
 
     def model_data(self, done: list[Trial] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, FallData | None]:
-        """(X, delta, y) of the cost model and the fall data, from the complete trials (all now, or ``done``),
-        split by the study's fall mode as :func:`mfgait.study.history.model_data` says."""
+        """(X, delta, y) of the cost model and the fall data, from the complete trials (all now, or ``done``)
+        and the real trials the operator declined (skipped before running them: counted as real falls), split
+        by the study's fall mode as :func:`mfgait.study.history.model_data` says."""
         done = self.complete_trials() if done is None else done
-        return history.model_data(done, len(self._params), self.fall_mode)
+        return history.model_data(done, len(self._params), self.fall_mode, history.declined_at(self.trials))
 
     def fall_budget(self, done: list[Trial] | None = None) -> BudgetState | None:
         """The fall budget's state (:mod:`mfgait.bo.fall_budget`) after the complete trials ``done`` (default:
@@ -401,6 +403,7 @@ class Study:
                                 np.array([t.delta for t in pend], dtype=int))
         prop = propose(self.method, bounds, dict(self.sources), self.model_for_fit(), X, delta, y,
                        np.random.default_rng([self.seed, number]), opts, **extra)
+        prop = self._keep_off_declined(prop, number, X, delta, y, opts, extra)
         fantasized = [{"number": t.number, **f}
                       for t, f in zip(pend, prop.info.pop(info_keys.FANTASIZED, []), strict=True)]
         t_prop = time.perf_counter() - t0
@@ -440,12 +443,35 @@ class Study:
             "seconds_propose": t_prop,
             "seconds_recommend": t_rec,
         })
+        declined = history.declined_at(self.trials)
+        if declined:  # what the model made of the operator's skips (a behaviour change only for such studies)
+            info["declined"] = {"trials": [t.number for t in declined],
+                                "counted_as": "real falls of the fall model" if self.fall_mode == "constraint"
+                                else "real trials at J_max (clip mode: no fall model)",
+                                "radius": history.DECLINED_RADIUS, **prop.info.get("declined", {})}
         if fantasized or only_sources is not None:
             info[info_keys.FANTASIZED] = fantasized
             info[info_keys.ONLY_SOURCES] = None if only_sources is None else list(only_sources)
         params = {n: float(v) for n, v in zip(self.param_names, x, strict=True)}
         self._store.add_trial(TrialState.RUNNING, prop.source, params, _ORIGIN_PROPOSED, info, number=number)
         return self.trial(number)
+
+    def _keep_off_declined(self, prop: Any, number: int, X: np.ndarray, delta: np.ndarray, y: np.ndarray,
+                           opts: Any, extra: dict) -> Any:
+        """A real MF-ES proposal next to a real trial the operator declined (:func:`history.near_declined`)
+        becomes the simulation proposal of the same history; other proposals are returned unchanged."""
+        if prop.source != "real" or self.method != "mfes" or "sim" not in self.sources:
+            return prop
+        x = np.asarray(prop.x, dtype=float).reshape(-1)
+        near = history.near_declined(x, history.declined_at(self.trials), self.bounds)
+        if not near:
+            return prop
+        moved = propose(self.method, self.bounds, dict(self.sources), self.model_for_fit(), X, delta, y,
+                        np.random.default_rng([self.seed, number]), dataclasses.replace(opts, sources=("sim",)),
+                        **extra)
+        moved.info["declined"] = {"moved": {"real_x": x.tolist(), "near": [t.number for t in near],
+                                            "why": "a real proposal next to a declined real trial: a simulation"}}
+        return moved
 
     def _recommendation(self, X: np.ndarray, delta: np.ndarray, y: np.ndarray, number: int,
                         gp_spec: ModelSpec | None = None, falls: FallData | None = None,
