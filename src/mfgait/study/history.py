@@ -61,19 +61,6 @@ def declined_at(trials: Sequence[Trial], moment: str | None = None) -> list[Tria
     return [t for t in trials if is_declined(t) and (moment is None or (t.datetime_complete or "") < moment)]
 
 
-# A real MF-ES proposal closer than this to a declined real trial (in every parameter, as a fraction of its
-# range) is replaced by a simulation (Study.ask): the neighbourhood an operator's "unsafe or impossible" is taken
-# to cover, whatever the models make of the skip. A chosen value (a tenth of each range), not fitted to any run.
-DECLINED_RADIUS = 0.1
-
-
-def near_declined(x: np.ndarray, declined: Sequence[Trial], bounds: np.ndarray) -> list[Trial]:
-    """The declined trials within DECLINED_RADIUS of ``x`` in every parameter (as a fraction of its range)."""
-    width = np.asarray(bounds, dtype=float)[:, 1] - np.asarray(bounds, dtype=float)[:, 0]
-    x = np.asarray(x, dtype=float).reshape(-1)
-    return [t for t in declined if np.max(np.abs(x - np.asarray(t.x, dtype=float)) / width) < DECLINED_RADIUS]
-
-
 def has_cost(t: Trial) -> bool:
     """Whether a complete trial enters the cost data in ``constraint`` mode (not when all its runs fell)."""
     o = fall_outcome(t)

@@ -23,6 +23,9 @@ SECONDS_PROPOSE = "seconds_propose"
 SECONDS_RECOMMEND = "seconds_recommend"
 #: the sources an asynchronous ask restricted the method to
 ONLY_SOURCES = "only_sources"
+#: the declined real trials the proposal's history holds and what it made of them (mfgait.study.declined)
+DECLINED = "declined"
 
 __all__ = [*_BO_KEYS, "ORIGIN", "RNG_KEY", "N_HISTORY", "KLD_RAW", "KLD_FILTERED", "RECOMMENDATION",
-           "RECOMMENDATION_ERROR", "SECONDS_PROPOSE", "SECONDS_RECOMMEND", "ONLY_SOURCES"]
+           "RECOMMENDATION_ERROR", "SECONDS_PROPOSE", "SECONDS_RECOMMEND", "ONLY_SOURCES",
+           "DECLINED"]

@@ -43,7 +43,7 @@ from mfgait.bo.fall_budget import state as fall_budget_state
 from mfgait.bo.options import MethodOptions, ModelOptions
 from mfgait.errors import StorageError, TrialStateError
 from mfgait.jsonsafe import to_jsonable as _jsonable
-from mfgait.study import channel, history, info_keys, model_view, settings, storage
+from mfgait.study import channel, declined, history, info_keys, model_view, settings, storage
 from mfgait.study.history import FALL_MODES, fall_outcome, probe_outcome
 from mfgait.study.storage import encode as _check_json
 from mfgait.study.trial import StudyInputError, Trial, TrialState
@@ -403,7 +403,10 @@ class Study:
                                 np.array([t.delta for t in pend], dtype=int))
         prop = propose(self.method, bounds, dict(self.sources), self.model_for_fit(), X, delta, y,
                        np.random.default_rng([self.seed, number]), opts, **extra)
-        prop = self._keep_off_declined(prop, number, X, delta, y, opts, extra)
+        if prop.source == "real" and self.method == "mfes" and "sim" in self.sources:
+            prop = declined.keep_off(prop, history.declined_at(self.trials), bounds, lambda: propose(
+                self.method, bounds, dict(self.sources), self.model_for_fit(), X, delta, y,
+                np.random.default_rng([self.seed, number]), dataclasses.replace(opts, sources=("sim",)), **extra))
         fantasized = [{"number": t.number, **f}
                       for t, f in zip(pend, prop.info.pop(info_keys.FANTASIZED, []), strict=True)]
         t_prop = time.perf_counter() - t0
@@ -443,35 +446,13 @@ class Study:
             "seconds_propose": t_prop,
             "seconds_recommend": t_rec,
         })
-        declined = history.declined_at(self.trials)
-        if declined:  # what the model made of the operator's skips (a behaviour change only for such studies)
-            info["declined"] = {"trials": [t.number for t in declined],
-                                "counted_as": "real falls of the fall model" if self.fall_mode == "constraint"
-                                else "real trials at J_max (clip mode: no fall model)",
-                                "radius": history.DECLINED_RADIUS, **prop.info.get("declined", {})}
+        info.update(declined.described(history.declined_at(self.trials), self.fall_mode, prop.info))
         if fantasized or only_sources is not None:
             info[info_keys.FANTASIZED] = fantasized
             info[info_keys.ONLY_SOURCES] = None if only_sources is None else list(only_sources)
         params = {n: float(v) for n, v in zip(self.param_names, x, strict=True)}
         self._store.add_trial(TrialState.RUNNING, prop.source, params, _ORIGIN_PROPOSED, info, number=number)
         return self.trial(number)
-
-    def _keep_off_declined(self, prop: Any, number: int, X: np.ndarray, delta: np.ndarray, y: np.ndarray,
-                           opts: Any, extra: dict) -> Any:
-        """A real MF-ES proposal next to a real trial the operator declined (:func:`history.near_declined`)
-        becomes the simulation proposal of the same history; other proposals are returned unchanged."""
-        if prop.source != "real" or self.method != "mfes" or "sim" not in self.sources:
-            return prop
-        x = np.asarray(prop.x, dtype=float).reshape(-1)
-        near = history.near_declined(x, history.declined_at(self.trials), self.bounds)
-        if not near:
-            return prop
-        moved = propose(self.method, self.bounds, dict(self.sources), self.model_for_fit(), X, delta, y,
-                        np.random.default_rng([self.seed, number]), dataclasses.replace(opts, sources=("sim",)),
-                        **extra)
-        moved.info["declined"] = {"moved": {"real_x": x.tolist(), "near": [t.number for t in near],
-                                            "why": "a real proposal next to a declined real trial: a simulation"}}
-        return moved
 
     def _recommendation(self, X: np.ndarray, delta: np.ndarray, y: np.ndarray, number: int,
                         gp_spec: ModelSpec | None = None, falls: FallData | None = None,
