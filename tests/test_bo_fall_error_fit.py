@@ -13,7 +13,8 @@ from scipy.special import log_ndtr, ndtr
 
 from mfgait.bo.fall_calibration import upper_tail
 from mfgait.bo.fall_error_fit import SPAN, fit_error_latent, log_marginal_and_grad_error
-from mfgait.bo.fall_model import FallData, FallGP, FallSpec, fit_fall_model
+from mfgait.bo.fall_fitting import fit_fall_model
+from mfgait.bo.fall_model import FallData, FallGP, FallSpec
 
 
 def _fd_grad(spec, ls, data, h=1e-5):

@@ -11,7 +11,8 @@ from scipy.special import ndtr
 
 from mfgait.bo import ModelSpec, propose
 from mfgait.bo.fall_fit import fit_lengthscales, log_marginal_and_grad, prior_bounds
-from mfgait.bo.fall_model import FallData, FallGP, FallSpec, fit_fall_model
+from mfgait.bo.fall_fitting import fit_fall_model
+from mfgait.bo.fall_model import FallData, FallGP, FallSpec
 
 
 def _sklearn(X, labels, ls, std, optimize=False):

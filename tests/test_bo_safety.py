@@ -10,7 +10,8 @@ import pytest
 
 from mfgait.bo import ModelSpec, propose, recommend
 from mfgait.bo.entropy_search import EntropySearch
-from mfgait.bo.fall_model import FallData, FallSpec, fit_fall_model
+from mfgait.bo.fall_fitting import fit_fall_model
+from mfgait.bo.fall_model import FallData, FallSpec
 from mfgait.bo.methods import Models, Problem
 from mfgait.bo.options import ModelOptions
 from mfgait.bo.pmin import pmin_monte_carlo

@@ -200,12 +200,8 @@ def test_the_layer_table_is_read():
         assert layer_of(names[0] + ".x", rows, shared) == names[0]
 
 
-# circles being broken on other branches (the fall classifier's fit); this list goes when they land
-KNOWN_CIRCLES = [{"mfgait.bo.fall_fit", "mfgait.bo.fall_model", "mfgait.bo.fall_error_fit"}]
-
-
 def test_no_import_circles():
-    found = [c for c in circles(import_graph()) if not any(set(c) <= known for known in KNOWN_CIRCLES)]
+    found = circles(import_graph())
     assert not found, "import circles (each a set of modules that import each other, directly or round):\n" + \
         "\n".join("  " + " <-> ".join(c) for c in found)
 
@@ -249,7 +245,8 @@ def test_layers_import_downward_only():
     assert not bad, "imports against the layer table of docs/ARCHITECTURE.md:\n" + "\n".join(bad)
 
 
-@pytest.mark.parametrize("module", ["mfgait.experiment.config", "mfgait.sim.protocol"])
+@pytest.mark.parametrize("module", ["mfgait.experiment.config", "mfgait.sim.protocol", "mfgait.bo",
+                                    "mfgait.bo.choices"])
 def test_light_modules_stay_light(module):
     """Reading a config does not load MuJoCo nor all of mfgait.bo (a config is read before every command)."""
     import subprocess

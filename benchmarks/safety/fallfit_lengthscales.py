@@ -4,7 +4,7 @@
 
 At every ``--every``-th proposal, on the fall data that proposal saw: the cost model's lengthscales (GP units:
 the classifier's lengthscales without the fit, and the fit's prior centre), the lengthscales of the fit
-(``[safety] fit_fall_model``, :func:`mfgait.bo.fall_model.fit_fall_model`), and for both classifiers the least
+(``[safety] fit_fall_model``, :func:`mfgait.bo.fall_fitting.fit_fall_model`), and for both classifiers the least
 predicted P_real(fall) over a scrambled Sobol set of the box, the share of the set with P_real(fall) <=
 p_fall_real (where a real trial may run), and the wall time of building the classifier. A study made without
 the option gives the fit's counterfactual on its own history; with it, the fitted classifier is checked to be
@@ -20,7 +20,8 @@ from dataclasses import replace
 import numpy as np
 from scipy.stats import qmc
 
-from mfgait.bo.fall_model import FallSpec, fit_fall_model
+from mfgait.bo.fall_fitting import fit_fall_model
+from mfgait.bo.fall_model import FallSpec
 from mfgait.study import Study
 
 

@@ -38,7 +38,7 @@ Hyperparameters (:class:`FallSpec`), not fitted (binary outcomes carry little in
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 from scipy.linalg import cho_solve, solve_triangular
@@ -95,12 +95,12 @@ class FallData:
 @dataclass
 class FallSpec:
     """Hyperparameters of :class:`FallGP` (reasons in the module docstring). ``lengthscales=None``: the
-    caller's (the cost model's) lengthscales. ``fit=True``: :func:`fit_fall_model` fits the ARD
+    caller's (the cost model's) lengthscales. ``fit=True``: :func:`mfgait.bo.fall_fitting.fit_fall_model` fits the ARD
     lengthscales by type-II MAP around the caller's (:mod:`mfgait.bo.fall_fit`); the means and stds stay.
     ``lengthscales_err=None``: the error latent has the sim latent's lengthscales. ``fit_err=True``:
-    :func:`fit_fall_model` fits the error latent's amplitude ``std_err`` and its lengthscales by type-II MAP
-    on the real outcomes (:mod:`mfgait.bo.fall_error_fit`), around ``std_err`` and the sim latent's
-    lengthscales."""
+    :func:`mfgait.bo.fall_fitting.fit_fall_model` fits the error latent's amplitude ``std_err`` and its
+    lengthscales by type-II MAP on the real outcomes (:mod:`mfgait.bo.fall_error_fit`), around ``std_err``
+    and the sim latent's lengthscales."""
 
     mean_sim: float = -1.5
     mean_err: float = 0.0
@@ -269,33 +269,3 @@ class FallGP:
         x, w = np.polynomial.hermite_e.hermegauss(32)
         g = mean[:, None] + np.sqrt(var)[:, None] * x[None, :]
         return expit(g) @ (w / w.sum())
-
-
-def fit_fall_model(data: FallData, lengthscales: np.ndarray, spec: FallSpec | None = None,
-                   widths: np.ndarray | None = None) -> FallGP:
-    """A :class:`FallGP` with ``spec`` (default :class:`FallSpec`) conditioned on ``data``.
-
-    With ``spec.fit`` (and no fixed ``spec.lengthscales``) its lengthscales are the type-II MAP fit of
-    :func:`mfgait.bo.fall_fit.fit_lengthscales` centred on ``lengthscales`` (``widths``: the box widths, the
-    cap of the fit's bounds); the result's ``fall_fit`` is that fit (None without it). With ``spec.fit_err``
-    the error latent's amplitude and lengthscales are then fitted on top of these lengthscales
-    (:func:`mfgait.bo.fall_error_fit.fit_error_latent`); the result's ``error_fit`` is that fit (None
-    without it) and its ``spec`` carries the fitted ``std_err`` and ``lengthscales_err``."""
-    spec = spec or FallSpec()
-    ls = np.asarray(lengthscales, dtype=float)
-    fit = None
-    if spec.fit and spec.lengthscales is None:
-        from mfgait.bo.fall_fit import fit_lengthscales
-
-        fit = fit_lengthscales(data, spec, ls, widths)
-        ls = fit.lengthscales
-    err = None
-    if spec.fit_err:
-        from mfgait.bo.fall_error_fit import fit_error_latent
-
-        err = fit_error_latent(data, spec, ls, widths)
-        spec = replace(spec, std_err=err.std_err, lengthscales_err=err.lengthscales_err.tolist(), fit_err=False)
-    gp = FallGP(spec, ls).fit(data)
-    gp.fall_fit = fit
-    gp.error_fit = err
-    return gp

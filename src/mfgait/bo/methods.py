@@ -29,7 +29,8 @@ from mfgait.bo.acq_opt import maximize, sobol_points
 from mfgait.bo.choices import SOURCE_RULES, SOURCES
 from mfgait.bo.entropy_search import EntropySearch, incumbent_value, log_expected_improvement
 from mfgait.bo.fall_budget import BudgetState
-from mfgait.bo.fall_model import FallData, FallGP, fit_fall_model
+from mfgait.bo.fall_fitting import fit_fall_model
+from mfgait.bo.fall_model import FallData, FallGP
 from mfgait.bo.fantasy import kriging_believer
 from mfgait.bo.gp import MultiFidelityGP
 from mfgait.bo.options import (

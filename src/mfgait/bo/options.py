@@ -28,9 +28,6 @@ from mfgait.bo.fall_budget import BudgetState
 from mfgait.bo.fall_model import FallSpec
 from mfgait.errors import ConfigError
 
-#: the real-trial fall threshold P_real(fall) <= p_fall_real (the one default; the config reads it here)
-P_FALL_REAL = 0.05
-
 
 def _check_int(key: str, v: Any, low: int) -> int:
     if isinstance(v, bool) or not isinstance(v, int | float) or not float(v).is_integer() or v < low:
@@ -176,7 +173,7 @@ class ModelOptions(MethodOptions):
     n_candidates: int = 512
     n_local: int = 3
     local_maxiter: int = 15
-    p_fall_real: float = P_FALL_REAL
+    p_fall_real: float = 0.05
     p_safe: float = 0.5
     p_fall_recommend: float = 0.05
     p_probe_fall: float = 0.1

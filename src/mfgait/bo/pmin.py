@@ -85,7 +85,8 @@ def joint_min(mu: np.ndarray, Sigma: np.ndarray, max_sweeps: int = 50, tol: floa
     Runs EP for all N "k is the minimum" problems simultaneously. Sweeps stop when, over a whole
     sweep, no site changed by more than ``tol`` in scale-free units (``|dp| v + |dmp| sqrt(v)``, v the
     cavity variance of the site's direction), or at ``max_sweeps``. Problems whose EP breaks down
-    numerically get ``logZ = -500`` and zero derivatives.
+    numerically get ``logZ = -500`` and zero derivatives. One site update: :func:`_update_site`; the
+    normalizers and their derivatives from the converged sites: :func:`_result`.
     """
     mu = np.asarray(mu, dtype=float).reshape(-1)
     Sigma = 0.5 * (np.asarray(Sigma, dtype=float) + np.asarray(Sigma, dtype=float).T)
@@ -98,7 +99,6 @@ def joint_min(mu: np.ndarray, Sigma: np.ndarray, max_sweeps: int = 50, tol: floa
     P = np.zeros((N, N))  # site precisions P[k, j] (j = k unused)
     MP = np.zeros((N, N))  # site precision-means
     LS = np.zeros((N, N))  # site log scales
-    eps = 1e-300
     converged = False
     sweeps = 0
     bad = np.zeros(N, dtype=bool)
@@ -107,57 +107,74 @@ def joint_min(mu: np.ndarray, Sigma: np.ndarray, max_sweeps: int = 50, tol: floa
         sweeps += 1
         change = np.zeros(N)
         for j in range(N):
-            active = ar != j
-            Vkk = V[ar, ar, ar]
-            Vjk = V[ar, j, ar]
-            cVc = 0.5 * (V[:, j, j] - 2.0 * Vjk + Vkk)
-            Vc = (V[:, :, j] - V[ar, :, ar]) / _SQRT2  # (k, N): V_k c
-            cM = (M[:, j] - M[ar, ar]) / _SQRT2
-            p, mp = P[:, j], MP[:, j]
-            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-                cVnic = np.maximum(cVc / (1.0 - p * cVc), 0.0)  # cavity variance
-                cmni = cM + cVnic * (p * cM - mp)  # cavity mean
-                sq = np.sqrt(cVnic)
-                z = cmni / sq
-                ok = active & np.isfinite(z) & (cVnic > 0) & ~bad
-                z = np.where(ok, z, 0.0)
-                lP, e = _log_gauss_ratio(z)
-                alpha = e / sq
-                beta = np.clip(e * (e + z), 1e-300, 1.0 - 1e-15)
-                r = beta / (1.0 - beta)
-                pnew = r / cVnic
-                mpnew = r * (alpha + cmni / cVnic) + alpha
-            ok &= np.isfinite(pnew) & np.isfinite(mpnew)
-            dp = np.where(ok, np.maximum(pnew - p, -p + eps), 0.0)
-            dmp = np.where(ok, np.maximum(mpnew - mp, -mp + eps), 0.0)
-            denom = 1.0 + dp * cVc
-            coef = np.where(ok, dp / denom, 0.0)
-            np.multiply((coef[:, None] * Vc)[:, :, None], Vc[:, None, :], out=buf)
-            V -= buf
-            M += (np.where(ok, (dmp - cM * dp) / denom, 0.0))[:, None] * Vc
-            P[:, j] = p + dp
-            MP[:, j] = mp + dmp
-            logS = lP - 0.5 * np.log1p(-beta) + 0.5 * e / (e + z)
-            LS[:, j] = np.where(ok, logS, LS[:, j])
-            # degenerate direction (f_j - f_k has zero variance, e.g. duplicated points): the factor is
-            # the constant [cM > 0], with 1/2 for a tie; no site
-            scale = 1e-12 * np.abs(V[:, j, j] + Vkk) + 1e-300
-            degen = active & ~bad & (cVc <= scale) & (P[:, j] == 0.0)
-            if np.any(degen):
-                LS[degen, j] = log_ndtr(cM[degen] / np.sqrt(scale[degen]))
-            # scale-free site change: precision in units of the cavity variance, precision-mean of its std
-            with np.errstate(invalid="ignore"):
-                rel = np.abs(dp) * cVnic + np.abs(dmp) * sq
-            change = np.maximum(change, np.where(ok, rel, 0.0))
+            change = np.maximum(change, _update_site(j, ar, M, V, P, MP, LS, bad, buf))
         bad |= ~np.all(np.isfinite(M), axis=1)
         if np.all((change < tol) | bad):
             converged = True
             break
+    return _result(mu, Sigma, P, MP, LS, bad, sweeps, converged)
+
+
+def _update_site(j: int, ar: np.ndarray, M: np.ndarray, V: np.ndarray, P: np.ndarray, MP: np.ndarray,
+                 LS: np.ndarray, bad: np.ndarray, buf: np.ndarray) -> np.ndarray:
+    """Update the site of direction j ("f_k < f_j") in every problem k at once, in place (M, V, P, MP, LS;
+    ``buf`` is scratch of V's shape): cavity, moment matching of the Gaussian CDF factor, rank-one update
+    of the posterior. Returns the scale-free site change per problem (0 where the update was skipped)."""
+    eps = 1e-300
+    active = ar != j
+    Vkk = V[ar, ar, ar]
+    Vjk = V[ar, j, ar]
+    cVc = 0.5 * (V[:, j, j] - 2.0 * Vjk + Vkk)
+    Vc = (V[:, :, j] - V[ar, :, ar]) / _SQRT2  # (k, N): V_k c
+    cM = (M[:, j] - M[ar, ar]) / _SQRT2
+    p, mp = P[:, j], MP[:, j]
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        cVnic = np.maximum(cVc / (1.0 - p * cVc), 0.0)  # cavity variance
+        cmni = cM + cVnic * (p * cM - mp)  # cavity mean
+        sq = np.sqrt(cVnic)
+        z = cmni / sq
+        ok = active & np.isfinite(z) & (cVnic > 0) & ~bad
+        z = np.where(ok, z, 0.0)
+        lP, e = _log_gauss_ratio(z)
+        alpha = e / sq
+        beta = np.clip(e * (e + z), 1e-300, 1.0 - 1e-15)
+        r = beta / (1.0 - beta)
+        pnew = r / cVnic
+        mpnew = r * (alpha + cmni / cVnic) + alpha
+    ok &= np.isfinite(pnew) & np.isfinite(mpnew)
+    dp = np.where(ok, np.maximum(pnew - p, -p + eps), 0.0)
+    dmp = np.where(ok, np.maximum(mpnew - mp, -mp + eps), 0.0)
+    denom = 1.0 + dp * cVc
+    coef = np.where(ok, dp / denom, 0.0)
+    np.multiply((coef[:, None] * Vc)[:, :, None], Vc[:, None, :], out=buf)
+    V -= buf
+    M += (np.where(ok, (dmp - cM * dp) / denom, 0.0))[:, None] * Vc
+    P[:, j] = p + dp
+    MP[:, j] = mp + dmp
+    logS = lP - 0.5 * np.log1p(-beta) + 0.5 * e / (e + z)
+    LS[:, j] = np.where(ok, logS, LS[:, j])
+    # degenerate direction (f_j - f_k has zero variance, e.g. duplicated points): the factor is
+    # the constant [cM > 0], with 1/2 for a tie; no site
+    scale = 1e-12 * np.abs(V[:, j, j] + Vkk) + 1e-300
+    degen = active & ~bad & (cVc <= scale) & (P[:, j] == 0.0)
+    if np.any(degen):
+        LS[degen, j] = log_ndtr(cM[degen] / np.sqrt(scale[degen]))
+    # scale-free site change: precision in units of the cavity variance, precision-mean of its std
+    with np.errstate(invalid="ignore"):
+        rel = np.abs(dp) * cVnic + np.abs(dmp) * sq
+    return np.where(ok, rel, 0.0)
+
+
+def _result(mu: np.ndarray, Sigma: np.ndarray, P: np.ndarray, MP: np.ndarray, LS: np.ndarray, bad: np.ndarray,
+            sweeps: int, converged: bool) -> JointMin:
+    """The :class:`JointMin` of the final sites: normalizers, their derivatives and p_min; failed problems
+    get ``logZ = -500`` and zero derivatives."""
+    ar = np.arange(mu.size)
     P[ar, ar] = 0.0
     MP[ar, ar] = 0.0
     LS[ar, ar] = 0.0
     logZ, g, H, rvec = _ep_log_z(mu, Sigma, P, MP, LS)
-    bad |= ~np.isfinite(logZ) | ~np.all(np.isfinite(g), axis=1)
+    bad = bad | ~np.isfinite(logZ) | ~np.all(np.isfinite(g), axis=1)
     logZ[bad] = -500.0
     g[bad] = 0.0
     H[bad] = 0.0

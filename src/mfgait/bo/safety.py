@@ -47,6 +47,9 @@ import numpy as np
 from mfgait.bo.entropy_search import sample_representers
 from mfgait.bo.fall_model import FallGP
 from mfgait.bo.gp import MultiFidelityGP
+from mfgait.bo.options import ModelOptions
+
+_DEFAULT = ModelOptions()  # the thresholds' defaults live in the options' signature
 
 
 class NoSafety:
@@ -82,8 +85,9 @@ class Safety(NoSafety):
 
     active = True
 
-    def __init__(self, fall_gp: FallGP, p_fall_real: float = 0.05, p_safe: float = 0.5,
-                 p_fall_recommend: float = 0.05, probe_gp: FallGP | None = None, p_probe_fall: float = 0.1) -> None:
+    def __init__(self, fall_gp: FallGP, p_fall_real: float = _DEFAULT.p_fall_real, p_safe: float = _DEFAULT.p_safe,
+                 p_fall_recommend: float = _DEFAULT.p_fall_recommend, probe_gp: FallGP | None = None,
+                 p_probe_fall: float = _DEFAULT.p_probe_fall) -> None:
         for name, v in (("p_fall_real", p_fall_real), ("p_safe", p_safe), ("p_fall_recommend", p_fall_recommend),
                         ("p_probe_fall", p_probe_fall)):
             if not (np.isfinite(v) and 0.0 < v <= 1.0):
