@@ -31,6 +31,11 @@ except ImportError as exc:  # the [dashboard] extra is optional, but CI installs
 BASE = "http://127.0.0.1:8750"
 
 
+def _app(*args, **kw):
+    """The app, its model requests waiting for the model however long it takes on a loaded machine."""
+    return create_app(*args, model_wait=600.0, **kw)
+
+
 def _client(app, page_token: bool = True):
     """Starlette's TestClient as the dashboard's own page talks to it: its address as Host, and the page token
     that state-changing requests carry (mfgait.dashboard.guard)."""
@@ -64,7 +69,7 @@ def db(tmp_path):
 
 @pytest.fixture
 def client(db):
-    with _client(create_app(db)) as c:
+    with _client(_app(db)) as c:
         yield c
 
 
@@ -123,7 +128,7 @@ def test_model_of_a_constraint_study_is_the_optimizers(tmp_path):
     st = constraint_study(path, n=10)
     last = st.ask()  # a proposal from all complete trials, still running: the page shows its model
     st.close()
-    with _client(create_app(path)) as c:
+    with _client(_app(path)) as c:
         m = c.get("/api/model").json()
         pr = c.post("/api/predict", json={"params": last.params}).json()
     assert m["kind"] == "grid" and m["hyperparameters"] == "proposal" and m["transform"] == "log"
@@ -148,7 +153,7 @@ def test_model_slices_for_three_parameters(tmp_path):
     with Study.create(path, {"a": (0, 1), "b": (0, 1), "c": (0, 1)}, {"real": 1.0}, method="es") as s:
         for p in ({"a": 0.2, "b": 0.3, "c": 0.4}, {"a": 0.8, "b": 0.1, "c": 0.9}):
             s.tell(s.ask(p), sum(p.values()))
-    with _client(create_app(path)) as c:
+    with _client(_app(path)) as c:
         m = c.get("/api/model").json()
     assert m["kind"] == "slices" and [sl["name"] for sl in m["slices"]] == ["a", "b", "c"]
     assert all(len(sl["mean"]) == 81 and sl["sim_mean"] is None for sl in m["slices"])
@@ -251,7 +256,7 @@ def test_video_of_the_simulated_trial_is_rendered_once_and_cached(tmp_path):
                       options={"config": {"fixed_gains": {"ArmAngleY.P": 1.0}, "sim": {"world": {}},
                                           "cost": {"walk_in_place": 1.0, "walk_forward": 2.0}}}) as s:
         s.ask({"FootAngleY.P": 0.5, "FootAngleY.D": 1.0})
-    with _client(create_app(db)) as client:
+    with _client(_app(db)) as client:
         _render(client, db, Image)
 
 
@@ -287,20 +292,20 @@ def test_page_and_assets_are_local(client):
 
 
 def test_missing_study_is_503(tmp_path):
-    with _client(create_app(tmp_path / "later.db")) as c:
+    with _client(_app(tmp_path / "later.db")) as c:
         r = c.get("/api/study")
     assert r.status_code == 503 and "does not exist yet" in r.json()["error"]
 
 
 def test_token_is_required_when_set(db):
-    with _client(create_app(db, token="s3cret-token")) as c:
+    with _client(_app(db, token="s3cret-token")) as c:
         for path in ("/", "/api/study", "/api/trials", "/static/app.js"):
             assert c.get(path).status_code == 401, path
         assert c.post("/api/operator", json={"number": 6, "action": "abort"}).status_code == 401
         assert c.get("/api/study", headers={"Authorization": "Bearer wrong-token"}).status_code == 401
         assert c.get("/api/study", headers={"Authorization": "Bearer s3cret-token"}).status_code == 200
         assert c.get("/api/trials?token=s3cret-token").status_code == 200
-    with _client(create_app(db, token="s3cret-token")) as c:  # the printed URL, then the page's own assets
+    with _client(_app(db, token="s3cret-token")) as c:  # the printed URL, then the page's own assets
         first = c.get("/?token=s3cret-token")
         assert first.status_code == 200 and "HttpOnly" in first.headers["set-cookie"]
         assert c.get("/static/app.js").status_code == 200 and c.get("/api/study").status_code == 200

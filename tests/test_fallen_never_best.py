@@ -170,7 +170,7 @@ def test_dashboard_json_never_calls_a_fall_best(studies, mode):
         pytest.skip(f"the dashboard stack is not installed ({exc})")
     db, _, trials = studies[mode]
     fallen, best = _check_setting(mode, trials)
-    with TestClient(create_app(db), base_url="http://127.0.0.1:8750") as c:
+    with TestClient(create_app(db, model_wait=600.0), base_url="http://127.0.0.1:8750") as c:
         st = c.get("/api/study").json()
         model = c.get("/api/model").json()
     assert st["best_real"]["number"] == best.number

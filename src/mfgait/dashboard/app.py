@@ -2,7 +2,8 @@
 
 Every request opens the study file with :meth:`mfgait.study.Study.load` (its own SQLite connection,
 so the page may be served by the learn process or by another one) and reads or writes through the
-``Study`` API only; every write (an operator's answer, a note) is validated by the study, and a
+``Study`` API only (the polled documents are built once per version of the file,
+:mod:`mfgait.dashboard.cache`); every write (an operator's answer, a note) is validated by the study, and a
 refused one answers 400 with the study's message.
 
 Endpoints
@@ -34,6 +35,7 @@ import re
 import secrets
 import time
 from collections.abc import Iterator
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -45,8 +47,9 @@ from starlette.routing import Mount, Route
 from starlette.staticfiles import StaticFiles
 
 from mfgait.dashboard import state
+from mfgait.dashboard.cache import DocumentCache, StudyVersion, encode
 from mfgait.dashboard.guard import guard
-from mfgait.dashboard.model import ModelCache, predict
+from mfgait.dashboard.model import ModelCache, history_key, predict
 from mfgait.dashboard.video import VideoJobs, output_dir, video_spec
 from mfgait.errors import LogFormatError, MfgaitError, StorageError, TrialStateError
 from mfgait.study import Study, StudyInputError, TrialState
@@ -120,10 +123,12 @@ class TokenMiddleware:
 class Dashboard:
     """The state shared by the endpoints: the study path, the model cache and the video jobs."""
 
-    def __init__(self, study_path: Path) -> None:
+    def __init__(self, study_path: Path, model_wait: float = 5.0) -> None:
         self.path = Path(study_path)
-        self.models = ModelCache()
+        self.models = ModelCache(model_wait)
         self.videos = VideoJobs()
+        self.docs = DocumentCache(StudyVersion(self.path), self.study)
+        self._model_bytes: tuple[dict, bytes] | None = None
 
     @contextlib.contextmanager
     def study(self) -> Iterator[Study]:
@@ -136,22 +141,44 @@ class Dashboard:
             s.close()
 
     # ------------------------------------------------------------------ reads
-    def api_study(self, request: Request) -> dict:
-        with self.study() as s:
-            return state.study_state(s)
+    # (built once per version of the study file, mfgait.dashboard.cache, and served as the same bytes)
+    def _exists(self) -> None:
+        if not self.path.exists():
+            raise HTTPError(503, f"{self.path}: the study does not exist yet (it is created by `mfgait learn`)")
 
-    def api_trials(self, request: Request) -> list:
-        with self.study() as s:
-            return state.trial_rows(s)
+    def api_study(self, request: Request) -> Response:
+        self._exists()
+        body = self.docs.get("study", lambda s: encode({k: v for k, v in state.study_state(s).items()
+                                                        if k != "now"}))
+        now = encode(datetime.now(UTC).isoformat(timespec="seconds"))
+        return _json_bytes(b'{"now":' + now + b"," + body[1:])
 
-    def api_model(self, request: Request) -> dict:
-        with self.study() as s:
-            return self.models.get(s)[0]
+    def api_trials(self, request: Request) -> Response:
+        self._exists()
+        return _json_bytes(self.docs.get("trials", lambda s: encode(state.trial_rows(s))))
+
+    def _model(self) -> tuple[dict, Any]:
+        self._exists()
+        key = self.docs.get("history", history_key)  # read once per version of the file
+        return self.models.get_for(key, lambda: Study.load(self.path))
+
+    def api_model(self, request: Request) -> Response:
+        doc, _ = self._model()
+        return _json_bytes(encode(doc) if doc.get("updating") else self._encoded(doc))
+
+    def _encoded(self, doc: dict) -> bytes:
+        """The encoded model document, once per document."""
+        hit = self._model_bytes
+        if hit is not None and hit[0] is doc:
+            return hit[1]
+        body = encode(doc)
+        self._model_bytes = (doc, body)
+        return body
 
     def api_predict(self, request: Request, body: Any) -> dict:
+        doc, view = self._model()
         with self.study() as s:
             params = s.validate_params(_field(body, "params"))
-            doc, view = self.models.get(s)
             if view is None:
                 raise HTTPError(409, f"no model prediction: {doc.get('reason')}")
             return {"params": params, **predict(view, s, params)}
@@ -263,6 +290,10 @@ class Dashboard:
         return FileResponse(path, media_type="image/gif")
 
 
+def _json_bytes(body: bytes) -> Response:
+    return Response(body, media_type="application/json", headers={"Cache-Control": "no-store"})
+
+
 def _field(body: Any, name: str) -> Any:
     if not isinstance(body, dict):
         raise HTTPError(400, "the body must be a JSON object")
@@ -329,14 +360,16 @@ PAGE_TOKEN_META = '<meta name="mfgait-token" content="">'
 
 
 def create_app(study_path: str | Path, token: str | None = None, host: str = "127.0.0.1",
-               page_token: str | None = None, allow_hosts: tuple[str, ...] = ()) -> Any:
+               page_token: str | None = None, allow_hosts: tuple[str, ...] = (), model_wait: float = 5.0) -> Any:
     """The dashboard of the study at ``study_path`` served on the address ``host`` (an ASGI app).
 
     With ``token``, every request needs it (:class:`TokenMiddleware`). Every request passes
     :func:`mfgait.dashboard.guard.guard` for ``host`` (and the further names ``allow_hosts``); ``page_token``
     (default: a new random one) is the token state-changing requests carry, embedded in the served page.
-    The returned app's ``page_token`` attribute holds it."""
-    dash = Dashboard(Path(study_path))
+    The returned app's ``page_token`` attribute holds it. ``model_wait``: how long a request for the model
+    waits for a new history's build (:class:`mfgait.dashboard.model.ModelCache`) before it gets the previous
+    one, marked ``updating``."""
+    dash = Dashboard(Path(study_path), model_wait)
     page_token = page_token or secrets.token_urlsafe(24)
     page = (STATIC / "index.html").read_text(encoding="utf-8")
     if PAGE_TOKEN_META not in page:
@@ -370,6 +403,7 @@ def create_app(study_path: str | Path, token: str | None = None, host: str = "12
     async def lifespan(app: Any) -> Any:
         yield
         dash.videos.close()
+        dash.docs.version.close()
 
     app = Starlette(routes=routes, lifespan=lifespan)
     app.state.dashboard = dash

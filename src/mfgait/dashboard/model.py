@@ -12,6 +12,8 @@ is the number of complete trials and the last one's number), since a page polls 
 
 from __future__ import annotations
 
+import contextlib
+import os
 import threading
 from typing import Any
 
@@ -110,23 +112,64 @@ def _level_lines(gx: np.ndarray, gy: np.ndarray, Z: np.ndarray, level: float) ->
     return [np.asarray(seg, dtype=float).tolist() for seg in gen.lines(level) if len(seg) >= 2]
 
 
-class ModelCache:
-    """``model_view`` computed once per history of a study file (thread-safe)."""
+def history_key(study: Study) -> tuple:
+    """What the model view depends on: the study file and its complete trials (their number and the last one)."""
+    done = study.complete_trials()
+    return str(study.path), len(done), done[-1].number if done else -1
 
-    def __init__(self) -> None:
+
+class ModelCache:
+    """``model_view`` computed once per history of a study file, off the request path (thread-safe).
+
+    On a large study the view takes long (the fall classifier and the recommendation's search: minutes for
+    1000 trials on a loaded 2-core machine), and it is needed again at every new complete trial. So a new
+    history starts one build in a background thread at the lowest CPU priority (``nice`` 19 for that thread,
+    Linux; a learner in the same machine or process keeps its CPU), and a request waits for it at most
+    ``wait`` seconds: then it gets the previous history's view, marked ``updating`` (or, before the first
+    one, ``kind`` ``none`` with the reason), and the page asks again at its next poll."""
+
+    def __init__(self, wait: float = 5.0) -> None:
+        self.wait = float(wait)
         self._lock = threading.Lock()
         self._key: tuple | None = None
         self._value: tuple[dict, ModelView | None] | None = None
+        self._building: tuple | None = None
+        self._done = threading.Condition(self._lock)
+
+    def _build(self, key: tuple, open_study: Any) -> None:
+        with contextlib.suppress(OSError, AttributeError):
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
+        try:
+            with open_study() as s:
+                value = model_view(s)
+        except Exception as exc:  # noqa: BLE001 - shown to the page as the reason
+            value = (to_jsonable({"kind": "none", "reason": f"the model cannot be built: {exc}"}), None)
+        with self._done:
+            self._key, self._value, self._building = key, value, None
+            self._done.notify_all()
+
+    def get_for(self, key: tuple, open_study: Any) -> tuple[dict[str, Any], ModelView | None]:
+        """(document, view) for the history ``key`` (:func:`history_key`); ``open_study()`` opens the study for
+        a build. The previous history's, marked ``updating``, while the build for ``key`` runs."""
+        with self._done:
+            if self._key != key and self._building != key:
+                self._building = key
+                threading.Thread(target=self._build, args=(key, open_study), name="mfgait-model-view",
+                                 daemon=True).start()
+            if self._key != key:
+                self._done.wait_for(lambda: self._key == key, timeout=self.wait)
+            if self._key == key:
+                return self._value
+            n = key[1]
+            if self._value is None:
+                return ({"kind": "none", "updating": True, "n_history": None,
+                         "reason": f"the model of {n} complete trials is being computed"}, None)
+            doc, view = self._value
+            return {**doc, "updating": True, "updating_to": n}, view
 
     def get(self, study: Study) -> tuple[dict[str, Any], ModelView | None]:
         """(the model view document, the study's ModelView or None) for the study's current history."""
-        done = study.complete_trials()
-        key = (str(study.path), len(done), done[-1].number if done else -1)
-        with self._lock:
-            if key != self._key:
-                self._value = model_view(study)
-                self._key = key
-            return self._value
+        return self.get_for(history_key(study), lambda: Study.load(study.path))
 
 
 def predict(view: ModelView, study: Study, params: dict[str, float]) -> dict[str, Any]:

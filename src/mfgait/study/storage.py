@@ -98,12 +98,15 @@ class StudyConnection(sqlite3.Connection):
     read_only: str | None = None  # why the study cannot be written, or None
 
 
-def _connect(path: Path, uri_query: str | None = None) -> StudyConnection:
+def _connect(path: Path, uri_query: str | None = None, any_thread: bool = False) -> StudyConnection:
+    same = not any_thread
     if uri_query is None:
-        conn = sqlite3.connect(str(path), timeout=30.0, isolation_level=None, factory=StudyConnection)
+        conn = sqlite3.connect(str(path), timeout=30.0, isolation_level=None, factory=StudyConnection,
+                               check_same_thread=same)
     else:
         target = "file:" + urllib.parse.quote(str(path.resolve())) + "?" + uri_query
-        conn = sqlite3.connect(target, timeout=30.0, isolation_level=None, factory=StudyConnection, uri=True)
+        conn = sqlite3.connect(target, timeout=30.0, isolation_level=None, factory=StudyConnection, uri=True,
+                               check_same_thread=same)
     conn.row_factory = sqlite3.Row  # autocommit (isolation_level None); writes use explicit BEGIN
     return conn
 
@@ -117,14 +120,14 @@ def not_writable_reason(path: Path) -> str | None:
     return None
 
 
-def _open_read_only(path: Path, why: str) -> StudyConnection:
+def _open_read_only(path: Path, why: str, any_thread: bool = False) -> StudyConnection:
     """Open without writing anything: ``mode=ro``, else (no -shm can be made) ``immutable=1``."""
-    conn = _connect(path, "mode=ro")
+    conn = _connect(path, "mode=ro", any_thread)
     try:
         conn.execute("SELECT COUNT(*) FROM sqlite_master").fetchone()
     except sqlite3.OperationalError:
         conn.close()
-        conn = _connect(path, "mode=ro&immutable=1")
+        conn = _connect(path, "mode=ro&immutable=1", any_thread)
     conn.read_only = why
     return conn
 
@@ -198,10 +201,11 @@ def create_database(path: Path, meta: dict[str, object]) -> sqlite3.Connection:
     return open_database(path)
 
 
-def open_database(path: Path) -> StudyConnection:
+def open_database(path: Path, any_thread: bool = False) -> StudyConnection:
     """Open an existing study file, check that it is one, switch it to WAL and return the connection.
 
-    A study that cannot be written (:func:`not_writable_reason`) is opened read-only instead."""
+    A study that cannot be written (:func:`not_writable_reason`) is opened read-only instead. ``any_thread``:
+    the connection may be used from any thread (``check_same_thread=False``; the caller serializes its use)."""
     if not path.exists():
         raise StorageError(f"{path}: no such study file")
     if not path.is_file():
@@ -214,7 +218,7 @@ def open_database(path: Path) -> StudyConnection:
     # once SQLite has refused the file.
     why = not_writable_reason(path)
     try:
-        conn = _connect(path) if why is None else _open_read_only(path, why)
+        conn = _connect(path, None, any_thread) if why is None else _open_read_only(path, why, any_thread)
     except sqlite3.Error as exc:
         if _header(path) != SQLITE_MAGIC:
             raise StorageError(f"{path}: not an mfgait study (not an SQLite database file)") from None
@@ -338,6 +342,10 @@ class StudyStore:
 
     def close(self) -> None:
         self.conn.close()
+
+    def data_version(self) -> int:
+        """``PRAGMA data_version``: changes when another connection has committed since the last call."""
+        return int(self.conn.execute("PRAGMA data_version").fetchone()[0])
 
     # ------------------------------------------------------------------ meta
     def meta(self) -> dict[str, object]:

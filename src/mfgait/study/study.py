@@ -152,13 +152,21 @@ class Study:
         return cls(path, conn)
 
     @classmethod
-    def load(cls, path: str | Path) -> Study:
-        """Open an existing study; its history, pending trials and settings come from the file."""
+    def load(cls, path: str | Path, *, any_thread: bool = False) -> Study:
+        """Open an existing study; its history, pending trials and settings come from the file. ``any_thread``:
+        the study may be used from any thread, one at a time (the caller's lock; SQLite's
+        ``check_same_thread=False``)."""
         path = Path(path)
-        return cls(path, storage.open_database(path))
+        return cls(path, storage.open_database(path, any_thread))
 
     def close(self) -> None:
         self._store.close()
+
+    def data_version(self) -> int:
+        """SQLite's ``PRAGMA data_version`` of this study's connection: it changes when another connection (this
+        process's or another's) has committed to the study since the last call. A reader that keeps one study
+        open only to ask this knows when what it built from the file is out of date (the dashboard's cache)."""
+        return self._store.data_version()
 
     def __enter__(self) -> Study:
         return self

@@ -80,6 +80,7 @@ async function poll() {
     if (key !== modelKey) {
       modelKey = key;
       M = await api("api/model");
+      if (M.updating) modelKey = null;  // the server is still computing this history's model: ask again
       renderModel();
     }
     document.getElementById("updated").textContent = "updated " + new Date().toLocaleTimeString();

@@ -1,0 +1,306 @@
+"""The dashboard under load: concurrent clients polling every endpoint the page polls, on a large study, while
+``mfgait learn`` runs and proposes.
+
+1. A study of ``--trials`` trials (default 1000): a Sobol sequence over the box, every fifth one real, costed
+   as learn costs them (toy runner and proxy, :func:`build_study`).
+2. ``mfgait learn`` then proposes ``--proposals`` more trials with no client (the baseline).
+3. ``mfgait learn --dashboard`` proposes ``--proposals`` more while ``--clients`` clients (threads, one
+   keep-alive connection each, like a browser tab) poll what the page polls: ``GET /api/study`` and
+   ``GET /api/trials`` every ``--interval`` seconds (the page's 1.5 s; 0: as fast as they can), and
+   ``GET /api/model`` when the study has a new trial (as the page does; ``--model-every-poll`` to fetch it
+   at every poll). They stop by themselves when learn ends, or after ``--max-seconds``.
+
+Only 127.0.0.1 is used. The JSON (``--out``/load.json) has per endpoint: requests, errors, requests per second,
+latency p50/p95/max; the learner's seconds per proposal (``seconds_propose`` stored with each trial) without
+and with the clients; the load average before and after. Run it on a quiet machine for a figure to quote
+(a loaded machine's numbers say so: the load average is in the output).
+
+    python benchmarks/dashboard/load.py --out runs/dashboard-load [--trials 1000] [--clients 20] [--proposals 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import http.client
+import json
+import os
+import re
+import signal
+import statistics
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+CONFIG = """
+[experiment]
+name = "load"
+plane = "sagittal"
+seed = 7
+[parameters]
+"FootAngleY.P" = [0.0, 4.0]
+"FootAngleY.D" = [0.0, 4.0]
+[sim]
+trials = 2
+workers = 1
+runner = "mfgait.experiment.toy:toy_runner"
+[real]
+backend = "proxy"
+[sources]
+sim = 1.0
+real = 3.0
+[model]
+mu_sim = 30.0
+mu_eps = -10.0
+s_tot = 10.0
+[stop]
+eps_kld = "none"
+max_iter = {max_iter}
+max_real = {max_iter}
+"""
+
+ENDPOINTS = ("/api/study", "/api/trials", "/api/model")
+
+
+def _env() -> dict[str, str]:
+    src = str(Path(__file__).resolve().parents[2] / "src")
+    return dict(os.environ, PYTHONPATH=src + os.pathsep + os.environ.get("PYTHONPATH", ""), PYTHONUNBUFFERED="1",
+                MFGAIT_DASHBOARD_TOKEN="")
+
+
+def _learn(cfg: Path, db: Path, log: Path, dashboard: bool = False) -> subprocess.Popen:
+    args = [sys.executable, "-m", "mfgait.cli", "learn", str(cfg), "--study", str(db)]
+    if dashboard:
+        args += ["--dashboard", "--port", "0"]
+    return subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=log.open("w"), stderr=subprocess.STDOUT,
+                            env=_env())
+
+
+def _n_told(db: Path) -> int:
+    from mfgait.study import Study
+
+    with Study.load(db) as s:
+        return len(s.spent_trials())
+
+
+def learn_until(cfg: Path, db: Path, log: Path, told: int) -> None:
+    """Run ``mfgait learn`` until the study has ``told`` evaluated trials, then stop it as Ctrl-C does (the
+    study keeps a pending trial, which the next run takes up)."""
+    proc = _learn(cfg, db, log)
+    while proc.poll() is None and _n_told(db) < told:
+        time.sleep(0.5)
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(120)
+    elif proc.returncode != 0:
+        raise SystemExit(f"mfgait learn failed: {log.read_text()[-2000:]}")
+
+
+def build_study(out: Path, n: int, proposals: int) -> tuple[Path, Path]:
+    """The config and a study of ``n`` evaluated trials (a Sobol sequence over the box, every fifth one real),
+    costed as learn costs them (the toy runner's outcomes through ``mfgait.experiment.costing``, the values
+    and user attributes learn stores) and added with ``Study.add_trial``; its stop rule ends learning after
+    ``2 * proposals`` further trials (the two timed phases). (Learning the ``n`` trials with ``mfgait learn``
+    itself would take hours: its loop rereads the study at every trial.)"""
+    from scipy.stats import qmc
+
+    from mfgait.experiment import costing
+    from mfgait.experiment.config import load_config
+    from mfgait.experiment.sim_eval import REAL_STREAM, SIM_STREAM, trial_seed
+    from mfgait.experiment.study_setup import open_study
+    from mfgait.experiment.toy import toy_runner
+
+    cfg_path = out / "load.toml"
+    cfg_path.write_text(CONFIG.format(max_iter=n + 2 * proposals))
+    db = out / "load.db"
+    for p in out.glob("load.db*"):
+        p.unlink()
+    cfg = load_config(cfg_path)
+    sim = toy_runner("sim", {}, {}, "sagittal")
+    real = toy_runner("proxy", {}, {}, "sagittal")
+    pts = qmc.Sobol(2, seed=7, bits=30).random_base2(max(1, (n - 1).bit_length()))[:n] * 4.0
+    s, _ = open_study(cfg, db, "mfes")
+    with s:
+        for i, (a, b) in enumerate(pts):
+            params = {"FootAngleY.P": float(a), "FootAngleY.D": float(b)}
+            if i % 5 == 4:
+                o = real(params, trial_seed(cfg.seed, REAL_STREAM, i))
+                value, attrs = costing.real_value(cfg, params, None if o.fell else o.cost, o.fell)
+                s.add_trial(params, "real", value, user_attrs=attrs)
+            else:
+                runs = [sim(params, trial_seed(cfg.seed, SIM_STREAM, i, r)) for r in range(cfg.sim.trials)]
+                value, attrs = costing.sim_value(cfg, params, runs)
+                s.add_trial(params, "sim", value, user_attrs=attrs)
+    return cfg_path, db
+
+
+def proposal_seconds(db: Path, after: int) -> list[float]:
+    from mfgait.study import Study
+
+    with Study.load(db) as s:
+        return [float(t.info["seconds_propose"]) for t in s.trials
+                if t.number >= after and t.info.get("seconds_propose") is not None]
+
+
+class Client(threading.Thread):
+    """One browser tab: polls /api/study and /api/trials, and /api/model when the study has a new trial."""
+
+    def __init__(self, port: int, interval: float, stop: threading.Event, model_every_poll: bool,
+                 ended: Callable[[], bool]) -> None:
+        super().__init__(daemon=True)
+        self.port, self.interval, self.stop, self.model_every_poll = port, interval, stop, model_every_poll
+        self.ended = ended
+        self.samples: dict[str, list[float]] = {e: [] for e in ENDPOINTS}
+        self.errors: dict[str, list[str]] = {e: [] for e in ENDPOINTS}
+        self.conn: http.client.HTTPConnection | None = None
+
+    def get(self, path: str) -> dict | None:
+        if self.stop.is_set():  # learn has ended: its server is closing
+            return None
+        t0 = time.perf_counter()
+        try:
+            if self.conn is None:
+                self.conn = http.client.HTTPConnection("127.0.0.1", self.port, timeout=60)
+            self.conn.request("GET", path)
+            r = self.conn.getresponse()
+            body = r.read()
+            dt = time.perf_counter() - t0
+            if r.status != 200:
+                self.errors[path].append(f"HTTP {r.status}: {body[:200]!r}")
+                return None
+            self.samples[path].append(dt)
+            return json.loads(body)
+        except (OSError, http.client.HTTPException, ValueError) as exc:
+            if not (self.stop.is_set() or self.ended()):  # not the server closing after learn's summary
+                self.errors[path].append(f"{type(exc).__name__}: {exc}")
+            if self.conn is not None:
+                self.conn.close()
+            self.conn = None
+            return None
+
+    def run(self) -> None:
+        key = None
+        while not self.stop.is_set():
+            t0 = time.perf_counter()
+            st = self.get("/api/study")
+            self.get("/api/trials")
+            now = None if st is None else (st.get("n_complete"), st.get("n_trials"))
+            if self.model_every_poll or now != key:
+                key = now
+                self.get("/api/model")
+            rest = self.interval - (time.perf_counter() - t0)
+            if rest > 0:
+                self.stop.wait(rest)
+        if self.conn is not None:
+            self.conn.close()
+
+
+def _pct(xs: list[float], q: float) -> float | None:
+    if not xs:
+        return None
+    s = sorted(xs)
+    return s[min(len(s) - 1, int(round(q * (len(s) - 1))))]
+
+
+def run_clients(cfg: Path, db: Path, out: Path, clients: int, interval: float, max_seconds: float,
+                model_every_poll: bool) -> dict:
+    """``mfgait learn --dashboard`` to the end of the study's budget, with the clients polling meanwhile."""
+    log = out / "learn-dashboard.log"
+    proc = _learn(cfg, db, log, dashboard=True)
+    t0 = time.monotonic()
+    port = None
+    while port is None:
+        m = re.search(r"dashboard: http://127\.0\.0\.1:(\d+)/", log.read_text())
+        if m:
+            port = int(m.group(1))
+        elif proc.poll() is not None or time.monotonic() - t0 > 120:
+            proc.kill()
+            raise SystemExit(f"the dashboard did not start: {log.read_text()[-2000:]}")
+        else:
+            time.sleep(0.1)
+    stop = threading.Event()
+    def ended() -> bool:
+        return "\nstopped:" in log.read_text()
+
+    pool = [Client(port, interval, stop, model_every_poll, ended) for _ in range(clients)]
+    t_start = time.perf_counter()
+    for c in pool:
+        c.start()
+    # the clients stop when learn says it stopped (its summary), before it closes the server
+    while proc.poll() is None and not ended() and time.perf_counter() - t_start < max_seconds:
+        time.sleep(0.25)
+    stop.set()
+    try:
+        proc.wait(timeout=120)
+    except subprocess.TimeoutExpired:
+        proc.terminate()
+        proc.wait(30)
+    for c in pool:
+        c.join(60)
+    wall = time.perf_counter() - t_start
+    per = {}
+    for e in ENDPOINTS:
+        xs = [x for c in pool for x in c.samples[e]]
+        errs = [x for c in pool for x in c.errors[e]]
+        per[e] = {"requests": len(xs) + len(errs), "errors": len(errs), "error_examples": errs[:3],
+                  "requests_per_s": (len(xs) + len(errs)) / wall if wall > 0 else None,
+                  "p50_s": _pct(xs, 0.5), "p95_s": _pct(xs, 0.95), "max_s": max(xs) if xs else None}
+    return {"port": port, "seconds": wall, "learn_exit": proc.returncode, "endpoints": per}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", required=True, type=Path, help="folder for the study, logs and load.json")
+    ap.add_argument("--trials", type=int, default=1000, help="trials in the study before the timed proposals")
+    ap.add_argument("--clients", type=int, default=20)
+    ap.add_argument("--proposals", type=int, default=5, help="learner proposals timed without and with clients")
+    ap.add_argument("--interval", type=float, default=1.5, help="seconds between a client's polls (0: flat out)")
+    ap.add_argument("--model-every-poll", action="store_true", help="fetch /api/model at every poll")
+    ap.add_argument("--max-seconds", type=float, default=1800.0, help="stop the loaded phase after this long")
+    args = ap.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "src"))
+    from mfgait.study import Study
+
+    load_before = os.getloadavg()
+    t0 = time.perf_counter()
+    db = args.out / "load.db"
+    cfg = args.out / "load.toml"
+    cfg, db = build_study(args.out, args.trials, args.proposals)
+    with Study.load(db) as s:
+        n0 = len(s.trials)
+    build_s = time.perf_counter() - t0
+    # the baseline: proposals with no client
+    learn_until(cfg, db, args.out / "learn-quiet.log", args.trials + args.proposals)
+    with Study.load(db) as s:
+        n1 = len(s.trials)
+    quiet = proposal_seconds(db, n0)
+    loaded = run_clients(cfg, db, args.out, args.clients, args.interval, args.max_seconds, args.model_every_poll)
+    busy = proposal_seconds(db, n1)
+    doc = {
+        "trials_before": n0, "clients": args.clients, "interval_s": args.interval,
+        "model_every_poll": args.model_every_poll, "build_seconds": build_s,
+        "propose_seconds_no_clients": quiet, "propose_seconds_with_clients": busy,
+        "propose_median_no_clients": statistics.median(quiet) if quiet else None,
+        "propose_median_with_clients": statistics.median(busy) if busy else None,
+        **loaded, "loadavg_before": load_before, "loadavg_after": os.getloadavg(), "cpus": os.cpu_count(),
+        "python": sys.version.split()[0],
+    }
+    (args.out / "load.json").write_text(json.dumps(doc, indent=1))
+    print(f"{n0} trials, {args.clients} clients every {args.interval:g} s, {loaded['seconds']:.0f} s "
+          f"(load average {load_before[0]:.1f} -> {doc['loadavg_after'][0]:.1f} on {os.cpu_count()} CPUs)")
+    for e, r in loaded["endpoints"].items():
+        p50 = "-" if r["p50_s"] is None else f"{r['p50_s'] * 1000:.0f} ms"
+        p95 = "-" if r["p95_s"] is None else f"{r['p95_s'] * 1000:.0f} ms"
+        print(f"  {e:<12} {r['requests']:6d} requests  {r['errors']} errors  {r['requests_per_s']:.1f}/s  "
+              f"p50 {p50}  p95 {p95}")
+    print(f"  learner: median seconds per proposal {doc['propose_median_no_clients']} without clients, "
+          f"{doc['propose_median_with_clients']} with (per proposal: {quiet} / {busy})")
+    print(f"  -> {args.out / 'load.json'}")
+    return 0 if all(r["errors"] == 0 for r in loaded["endpoints"].values()) and loaded["learn_exit"] == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

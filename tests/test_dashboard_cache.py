@@ -1,0 +1,140 @@
+"""The dashboard builds its polled documents once per version of the study file (mfgait.dashboard.cache), and
+never serves one older than a write: writes by this process, by another connection and by another process."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import threading
+
+import pytest
+
+from mfgait.study import Study
+
+try:
+    from starlette.testclient import TestClient
+
+    from mfgait.dashboard import state
+    from mfgait.dashboard.app import create_app
+except ImportError as exc:  # the [dashboard] extra is optional, but CI installs it
+    if os.environ.get("CI"):
+        raise
+    pytest.skip(f"the dashboard stack is not installed ({exc})", allow_module_level=True)
+
+
+@pytest.fixture
+def db(tmp_path):
+    path = tmp_path / "s.db"
+    with Study.create(path, {"x": (0.0, 1.0), "y": (0.0, 1.0)}, {"sim": 1.0, "real": 3.0}, seed=1) as s:
+        for i in range(6):
+            t = s.ask({"x": i / 6, "y": 0.5}, "sim" if i % 2 else "real")
+            s.tell(t, 1.0 + i, user_attrs={"fell": False} if t.source == "real" else {"falls": 0})
+    return path
+
+
+def _app(*args, **kw):
+    """The app, its model requests waiting for the model however long it takes on a loaded machine."""
+    return create_app(*args, model_wait=600.0, **kw)
+
+
+def _client(app):
+    return TestClient(app, base_url="http://127.0.0.1:8750", headers={"X-Mfgait-Token": app.page_token})
+
+
+def _counting(monkeypatch, name):
+    calls = {"n": 0}
+    real = getattr(state, name)
+
+    def counted(*a, **k):
+        calls["n"] += 1
+        return real(*a, **k)
+
+    monkeypatch.setattr(state, name, counted)
+    return calls
+
+
+def test_polls_between_writes_are_served_from_one_build(db, monkeypatch):
+    rows = _counting(monkeypatch, "trial_rows")
+    st = _counting(monkeypatch, "study_state")
+    with _client(_app(db)) as c:
+        first = [c.get("/api/trials").content for _ in range(5)]
+        studies = [c.get("/api/study").json() for _ in range(5)]
+        assert len(set(first)) == 1 and rows["n"] == 1
+        assert st["n"] == 1 and len({s["n_trials"] for s in studies}) == 1 and all("now" in s for s in studies)
+        # 20 clients at once after a write: one build, every answer the new one
+        with Study.load(db) as s:
+            s.annotate(0, "a write from another connection", by="test")
+        out: list[bytes] = []
+        threads = [threading.Thread(target=lambda: out.append(c.get("/api/trials").content)) for _ in range(20)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        assert len(set(out)) == 1 and b"a write from another connection" in out[0]
+        assert rows["n"] == 2  # the one build after the write
+
+
+def test_a_write_is_seen_at_the_next_request(db):
+    with _client(_app(db)) as c:
+        assert c.get("/api/study").json()["n_trials"] == 6
+        with Study.load(db) as s:  # another connection of this process
+            s.ask({"x": 0.9, "y": 0.9}, "sim")
+        assert c.get("/api/study").json()["n_trials"] == 7
+        assert [r["state"] for r in c.get("/api/trials").json()][-1] == "running"
+        # the dashboard's own write (a note through its endpoint)
+        assert c.post("/api/trials/6/note", json={"text": "mine"}).status_code == 200
+        assert c.get("/api/trials").json()[6]["notes"][0]["text"] == "mine"
+        # another process tells the pending trial
+        code = ("import sys; from mfgait.study import Study\n"
+                "with Study.load(sys.argv[1]) as s: s.tell(6, 0.25, user_attrs={'falls': 0})\n")
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+        subprocess.run([sys.executable, "-c", code, str(db)], check=True, env=env, timeout=60)
+        doc = c.get("/api/study").json()
+        assert doc["n_complete"] == 7 and doc["pending"] == []
+        assert c.get("/api/trials").json()[6]["value"] == 0.25
+        assert c.get("/api/model").json()["n_history"] == 7
+
+
+def test_a_slow_model_is_built_off_the_request_path(db, monkeypatch):
+    """A new history's model is built once in the background; meanwhile /api/model answers at once (before the
+    first build: kind none with the reason; later: the previous history's, marked updating)."""
+    import time
+
+    from mfgait.dashboard import model
+
+    gate = threading.Event()
+    builds = {"n": 0}
+    real = model.model_view
+
+    def slow(study):
+        builds["n"] += 1
+        gate.wait(60)
+        return real(study)
+
+    monkeypatch.setattr(model, "model_view", slow)
+    with _client(create_app(db, model_wait=0.1)) as c:
+        t0 = time.perf_counter()
+        first = [c.get("/api/model").json() for _ in range(5)]
+        assert time.perf_counter() - t0 < 30 and builds["n"] == 1
+        assert all(m["kind"] == "none" and m["updating"] and "being computed" in m["reason"] for m in first)
+        assert c.get("/api/study").json()["n_trials"] == 6  # the other endpoints do not wait for it
+        gate.set()
+        for _ in range(200):
+            m = c.get("/api/model").json()
+            if not m.get("updating"):
+                break
+            time.sleep(0.05)
+        assert m["kind"] == "grid" and m["n_history"] == 6 and builds["n"] == 1
+        gate.clear()
+        with Study.load(db) as s:
+            s.tell(s.ask({"x": 0.95, "y": 0.1}, "sim"), 3.0, user_attrs={"falls": 0})
+        m = c.get("/api/model").json()
+        assert m["updating"] and m["updating_to"] == 7 and m["n_history"] == 6 and m["kind"] == "grid"
+        gate.set()
+        for _ in range(200):
+            m = c.get("/api/model").json()
+            if not m.get("updating"):
+                break
+            time.sleep(0.05)
+        assert m["n_history"] == 7 and builds["n"] == 2
