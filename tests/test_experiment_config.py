@@ -101,7 +101,7 @@ def test_valid_config_and_derived_values(tmp_path):
         ("sim = 1.0\nreal = 8.0", "sim = 1.0", ["[sources] real", "missing source cost"]),
         ("[sources]\nsim = 1.0\nreal = 8.0", "", ["missing section [sources]"]),
         ("real = 8.0", "real = 0.0", ["[sources] real", "0.0", "> 0"]),
-        ("real = 8.0", 'real = 8.0\nrule = "ucb"', ["[sources] rule", "'ucb'", "threshold, dh"]),
+        ("real = 8.0", 'real = 8.0\nrule = "ucb"', ["[sources] rule", "'ucb'", "dh, threshold"]),
         # unknown gain name, and a gain of the other plane
         ('"FootAngleY.P" = [0.0, 4.0]', '"FootAngelY.P" = [0.0, 4.0]', ['"FootAngelY.P"', "unknown gain name"]),
         ('"ArmAngleY.P" = 1.5', '"ArmAngleY.Q" = 1.5', ["[fixed_gains]", '"ArmAngleY.Q"', "unknown gain name"]),

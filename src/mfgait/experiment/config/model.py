@@ -6,12 +6,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from mfgait.bo.choices import KERNELS, TRANSFORMS  # bo's lists (mfgait.bo.choices loads nothing else)
 from mfgait.experiment.config.table import Table
 
-# = mfgait.bo.kernels.KERNELS and mfgait.bo.cost_transform.TRANSFORMS (tested equal), not imported from there
-# while importing mfgait.bo loads all of it
-KERNELS = ("rq", "se", "matern52")
-TRANSFORMS = ("log", "identity")
 MODEL_PRIORS = ("auto", "data", "config")
 
 

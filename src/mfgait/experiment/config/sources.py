@@ -6,11 +6,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from mfgait.bo.choices import SOURCE_RULES  # MF-ES's source rules (mfgait.bo.methods.MultiFidelityES)
 from mfgait.errors import ConfigError
 from mfgait.experiment.config.table import Table
-
-#: MF-ES's source rules (mfgait.bo.methods.MultiFidelityES)
-SOURCE_RULES = ("threshold", "dh")
 
 
 @dataclass
