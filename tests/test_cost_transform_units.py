@@ -44,3 +44,27 @@ def test_non_positive_real_mean_without_data_takes_the_simulation_level() -> Non
     g = spec_in_gp_units("log", s, np.array([0, 1, 1, 1]), np.array([0.05, 0.02, 0.03, 0.04]))
     for key, value in _oracle(0.05, 0.03, s).items():
         assert getattr(g, key) == pytest.approx(value, rel=1e-12), key
+
+
+@pytest.mark.parametrize("name", ["identity", "log"])
+def test_band_of_moments_against_scipy_and_monte_carlo(name) -> None:
+    """The displayed median and 90 % band: from the latent N(m, v) (band) and from the cost-unit moments that
+    a study stores (band_of_moments), against scipy's normal / log-normal quantiles and a Monte Carlo draw."""
+    from scipy.stats import lognorm, norm
+
+    from mfgait.bo.cost_transform import band, band_of_moments, to_cost
+
+    m, v = -2.6, 1.7  # a wide log-normal: its mean and std lie far in the tail
+    b = band(name, np.array(m), np.array(v))
+    dist = norm(m, math.sqrt(v)) if name == "identity" else lognorm(s=math.sqrt(v), scale=math.exp(m))
+    assert [float(b[k]) for k in ("median", "lower", "upper")] == pytest.approx(
+        [dist.median(), dist.ppf(0.05), dist.ppf(0.95)], rel=1e-12)
+    c = to_cost(name, np.array(m), np.array(v))
+    assert band_of_moments(name, float(c["mean"]), float(c["std"])) == pytest.approx(
+        (dist.median(), dist.ppf(0.05), dist.ppf(0.95)), rel=1e-9)
+    draws = dist.rvs(size=400_000, random_state=np.random.default_rng(3))
+    assert np.quantile(draws, [0.05, 0.5, 0.95]) == pytest.approx([dist.ppf(0.05), dist.median(), dist.ppf(0.95)],
+                                                                  rel=0.02, abs=1e-3)
+    if name == "log":
+        assert float(c["mean"]) > 2 * dist.median()  # the mean is pulled into the tail
+        assert band_of_moments("log", -1.0, 0.5) is None  # a log-normal's mean is positive

@@ -241,7 +241,7 @@ function proposedView(p, req, ch) {
       predictionTable(req)),
     ch.note ? el("div", { class: "note" }, ch.note) : null,
     el("div", { class: "actions" }, approve,
-      el("button", { id: "op-skip", on: { click: () => { if (confirm("Skip this trial? It is marked failed and the learner proposes again.")) post({ number: p.number, action: "skip" }, "skipped"); } } }, "Skip (propose again)"),
+      el("button", { id: "op-skip", on: { click: () => { if (confirm("Decline these gains? The trial is marked failed and counted as a real fall here, so the next real proposals keep away from them.")) post({ number: p.number, action: "skip" }, "declined"); } } }, "Skip (decline these gains)"),
       el("button", { class: "danger", id: "op-abort", on: { click: () => { if (confirm("Abort learning? The trial is abandoned; rerun `mfgait learn` to go on.")) post({ number: p.number, action: "abort" }, "aborted"); } } }, "Abort"),
       el("button", { id: "op-video", on: { click: () => startVideo(p.number, readEdit(inputs, req) || null) } }, "Video of the simulated trial")),
   ];
