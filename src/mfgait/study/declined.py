@@ -5,11 +5,13 @@ simulation proposal of the same history (:func:`keep_off`), whatever the models 
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
+from mfgait.study.history import declined_at
 from mfgait.study.info_keys import DECLINED
 from mfgait.study.trial import Trial
 
@@ -24,6 +26,15 @@ def near_declined(x: np.ndarray, declined: Sequence[Trial], bounds: np.ndarray) 
     width = np.asarray(bounds, dtype=float)[:, 1] - np.asarray(bounds, dtype=float)[:, 0]
     x = np.asarray(x, dtype=float).reshape(-1)
     return [t for t in declined if np.max(np.abs(x - np.asarray(t.x, dtype=float)) / width) < DECLINED_RADIUS]
+
+
+def off_declined(study: Any, prop: Any, repropose: Callable[[Any], Any], opts: Any) -> Any:
+    """``prop``, or for an MF-ES real proposal next to a declined trial of ``study`` the proposal
+    ``repropose(options)`` makes with the same options restricted to the simulation (:func:`keep_off`)."""
+    if prop.source != "real" or study.method != "mfes" or "sim" not in study.sources:
+        return prop
+    return keep_off(prop, declined_at(study.trials), study.bounds,
+                    lambda: repropose(dataclasses.replace(opts, sources=("sim",))))
 
 
 def keep_off(prop: Any, declined: Sequence[Trial], bounds: np.ndarray, simulate: Callable[[], Any]) -> Any:

@@ -25,7 +25,6 @@ stored study unchanged.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import numbers
 import time
@@ -238,9 +237,7 @@ class Study:
         return history.fall_mode(self.options)
 
     def model_data(self, done: list[Trial] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, FallData | None]:
-        """(X, delta, y) of the cost model and the fall data, from the complete trials (all now, or ``done``)
-        and the real trials the operator declined (skipped before running them: counted as real falls), split
-        by the study's fall mode as :func:`mfgait.study.history.model_data` says."""
+        """(X, delta, y) and fall data of the complete (or ``done``) and declined trials (history.model_data)."""
         done = self.complete_trials() if done is None else done
         return history.model_data(done, len(self._params), self.fall_mode, history.declined_at(self.trials))
 
@@ -411,10 +408,9 @@ class Study:
                                 np.array([t.delta for t in pend], dtype=int))
         prop = propose(self.method, bounds, dict(self.sources), self.model_for_fit(), X, delta, y,
                        np.random.default_rng([self.seed, number]), opts, **extra)
-        if prop.source == "real" and self.method == "mfes" and "sim" in self.sources:
-            prop = declined.keep_off(prop, history.declined_at(self.trials), bounds, lambda: propose(
-                self.method, bounds, dict(self.sources), self.model_for_fit(), X, delta, y,
-                np.random.default_rng([self.seed, number]), dataclasses.replace(opts, sources=("sim",)), **extra))
+        prop = declined.off_declined(self, prop, lambda o: propose(  # off the trials the operator declined
+            self.method, bounds, dict(self.sources), self.model_for_fit(), X, delta, y, np.random.default_rng(
+                [self.seed, number]), o, **extra), opts)
         fantasized = [{"number": t.number, **f}
                       for t, f in zip(pend, prop.info.pop(info_keys.FANTASIZED, []), strict=True)]
         t_prop = time.perf_counter() - t0
