@@ -8,9 +8,10 @@ import math
 from dataclasses import fields
 
 from mfgait.bo import ModelSpec, StopRule
-from mfgait.bo.cost_transform import TRANSFORMS as BO_TRANSFORMS
-from mfgait.bo.kernels import KERNELS as BO_KERNELS
-from mfgait.bo.methods import SOURCE_RULES as BO_SOURCE_RULES
+from mfgait.bo.choices import KERNELS as BO_KERNELS
+from mfgait.bo.choices import SOURCE_RULES as BO_SOURCE_RULES
+from mfgait.bo.choices import TRANSFORMS as BO_TRANSFORMS
+from mfgait.bo.options import MFESOptions, ModelOptions
 from mfgait.bo.safety import Safety
 from mfgait.cost.aggregate import AVERAGES as COST_AVERAGES
 from mfgait.cost.penalty import Penalty
@@ -50,10 +51,18 @@ def test_the_parser_takes_its_defaults_from_the_dataclasses():
 
 
 def test_safety_defaults_are_the_fall_constraints():
-    sig = inspect.signature(Safety.__init__).parameters
-    d = SafetyConfig()
-    assert (d.p_fall_real, d.p_fall_recommend, d.p_probe_fall) == (
-        sig["p_fall_real"].default, sig["p_fall_recommend"].default, sig["p_probe_fall"].default)
+    d, o = SafetyConfig(), ModelOptions()
+    assert (d.p_fall_real, d.p_fall_recommend, d.p_probe_fall) == (o.p_fall_real, o.p_fall_recommend, o.p_probe_fall)
+    sig = inspect.signature(Safety.__init__).parameters  # the constraint object's own defaults, if it has any
+    for key in ("p_fall_real", "p_fall_recommend", "p_probe_fall"):
+        if key in sig and sig[key].default is not inspect.Parameter.empty:
+            assert sig[key].default == getattr(o, key), key
+
+
+def test_source_rule_default_is_mfes():
+    from mfgait.experiment.config import SourcesConfig
+
+    assert SourcesConfig().rule == MFESOptions().source_rule
 
 
 def test_model_defaults_are_model_spec_defaults():

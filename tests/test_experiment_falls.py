@@ -145,7 +145,7 @@ def test_study_options_and_clip_mode_reproduce_the_thesis(tmp_path):
     ("safety", "p_fall_real", 1.5, "a probability must be in"),
     ("safety", "p_fall_recommend", 0.0, "must be > 0"),
     ("safety", "p_fall", 0.1, "unknown key"),
-    ("model", "transform", "sqrt", "must be one of log, identity"),
+    ("model", "transform", "sqrt", "must be one of identity, log"),
 ])
 def test_bad_fall_keys_name_the_file_and_key(tmp_path, section, key, value, match):
     with pytest.raises(ConfigError, match=match) as e:

@@ -6,9 +6,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from mfgait.bo.choices import KERNELS, TRANSFORMS  # bo's lists (mfgait.bo.choices loads nothing else)
+from mfgait.bo.choices import KERNELS, TRANSFORMS
+from mfgait.bo.spec import ModelSpec
 from mfgait.experiment.config.table import Table
 
+_SPEC = ModelSpec()  # the numerics' defaults: kernel, alpha, noises, prior means, fit
 MODEL_PRIORS = ("auto", "data", "config")
 
 
@@ -16,16 +18,16 @@ MODEL_PRIORS = ("auto", "data", "config")
 class ModelConfig:
     """[model]: GP hyperparameters in the thesis's parametrization (5.13)."""
 
-    kernel: str = "rq"
+    kernel: str = _SPEC.kernel
     s_tot: float = 10.0
     kappa: float = 0.6
     lengthscales: list[float] | None = None  # None: theta_max / 8 per dimension
-    alpha: float = 0.25
-    noise_sim: float = 0.1298
-    noise_real: float = 5.3515
-    mu_sim: float = 0.0
-    mu_eps: float = 0.0
-    fit: bool = True  # MAP refit of lengthscales, signal stds and noises at every proposal (false: thesis, fixed)
+    alpha: float = _SPEC.alpha
+    noise_sim: float = _SPEC.noise_sim
+    noise_real: float = _SPEC.noise_real
+    mu_sim: float = _SPEC.mean_sim
+    mu_eps: float = _SPEC.mean_err
+    fit: bool = _SPEC.fit  # MAP refit of lengthscales, signal stds and noises at every proposal (false: thesis, fixed)
     prior: str = "auto"  # centre of the fit's prior: "data" (scaled by the history), "config" (the values above),
     # "auto": "config" when [model] s_tot is set (by the config or a calibration file, i.e. measured), else "data"
     s_tot_given: bool = False

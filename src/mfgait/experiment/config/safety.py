@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from mfgait.bo.options import ModelOptions
 from mfgait.experiment.config.table import Table
 
 
@@ -15,9 +16,9 @@ class SafetyConfig:
     P_real(fall) <= p_fall_real; the recommendation only where P_real(fall) <= p_fall_recommend; with
     robustness probes ([sim] probes) both also need P_probe(fall) <= p_probe_fall (mfgait.bo.safety)."""
 
-    p_fall_real: float = 0.05
-    p_fall_recommend: float = 0.05
-    p_probe_fall: float = 0.1
+    p_fall_real: float = ModelOptions.p_fall_real  # the fall constraint's thresholds are bo's (mfgait.bo.options)
+    p_fall_recommend: float = ModelOptions.p_fall_recommend
+    p_probe_fall: float = ModelOptions.p_probe_fall
     fit_fall_model: bool = False  # type-II MAP fit of the fall classifier's lengthscales (mfgait.bo.fall_fit)
     # expected real falls over the whole study (mfgait.bo.fall_budget; why 0.5: docs/config.md); None ("none"):
     # the per-trial gate p_fall_real alone, as before the budget

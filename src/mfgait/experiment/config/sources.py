@@ -6,7 +6,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from mfgait.bo.choices import SOURCE_RULES  # MF-ES's source rules (mfgait.bo.methods.MultiFidelityES)
+from mfgait.bo.choices import SOURCE_RULES
+from mfgait.bo.options import MFESOptions
 from mfgait.errors import ConfigError
 from mfgait.experiment.config.table import Table
 
@@ -16,7 +17,7 @@ class SourcesConfig:
     """[sources]: ``costs`` {"sim": u_sim, "real": u_real} (both required) and ``rule``."""
 
     costs: dict[str, float] = field(default_factory=dict)
-    rule: str = "threshold"
+    rule: str = MFESOptions.source_rule  # MF-ES's source rule (mfgait.bo.methods.MultiFidelityES)
 
 
 def parse_sources(data: Any, path: Path) -> SourcesConfig:

@@ -6,10 +6,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from mfgait.bo.stopping import FILTER_FORMS as KLD_FILTERS
+from mfgait.bo.stopping import StopRule
 from mfgait.errors import ConfigError
 from mfgait.experiment.config.table import Table
-
-KLD_FILTERS = ("smooth", "literal")
 
 
 @dataclass
@@ -17,12 +17,12 @@ class StopConfig:
     """[stop]: KLD threshold with its filter (5.14, 5.15) and hard budgets."""
 
     eps_kld: float | None = 0.01
-    v: float = 0.9
-    min_iter: int = 10
+    v: float = StopRule.v
+    min_iter: int = StopRule.min_iter
     max_iter: int | None = 100
     max_real: int | None = 20
     max_cost: float | None = None
-    filter: str = "smooth"  # "smooth": weight v on the previous filtered KLD; "literal": (5.15) as printed
+    filter: str = StopRule.filter  # "smooth": weight v on the previous filtered KLD; "literal": (5.15) as printed
 
 
 def parse_stop(data: Any, path: Path) -> StopConfig:
