@@ -38,19 +38,14 @@ def test_long_functions_are_found(tmp_path):
     assert [(name, n) for _, _, name, n in long_functions(tmp_path)] == [("long", MAX_FUNCTION_LINES + 1)]
 
 
-# being split on another branch (the joint minimum's EP of mfgait.bo.pmin); this list goes when that lands
-KNOWN_LONG = {"joint_min"}
-
-
 def test_no_function_over_80_lines_without_a_reason():
-    found = [(f, line, name, n) for f, line, name, n in long_functions() if name not in KNOWN_LONG]
+    found = long_functions()
     assert not found, (f"functions over {MAX_FUNCTION_LINES} lines with no '{REASON}: ...' reason in their "
                        "docstring:\n" + "\n".join(f"  {f.relative_to(ROOT)}:{line} {name} ({n} lines)"
                                                   for f, line, name, n in found))
 
 
 MAX_MODULE_LINES = 600
-KNOWN_LONG_MODULES: set[str] = set()  # modules being split on another branch (none now)
 
 
 def test_no_module_over_600_lines_without_a_reason():
@@ -58,8 +53,7 @@ def test_no_module_over_600_lines_without_a_reason():
     for f in sorted((SRC / "mfgait").rglob("*.py")):
         text = f.read_text()
         n = text.count("\n")
-        rel = f.relative_to(SRC / "mfgait").as_posix()
-        if n > MAX_MODULE_LINES and rel not in KNOWN_LONG_MODULES and REASON not in (ast.get_docstring(
+        if n > MAX_MODULE_LINES and REASON not in (ast.get_docstring(
                 ast.parse(text)) or ""):
             found.append(f"  {f.relative_to(ROOT)} ({n} lines)")
     assert not found, f"modules over {MAX_MODULE_LINES} lines with no '{REASON}: ...' reason:\n" + "\n".join(found)
