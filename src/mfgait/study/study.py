@@ -21,11 +21,6 @@ returns the oldest pending trial again (the caller re-runs it, or calls :meth:`S
 Every write (ask, enqueue, tell, fail, abandon, a recorded stop) is one transaction committed before
 the call returns; invalid input raises before anything is written, so a refused call leaves the
 stored study unchanged.
-
-Kept in one piece: this module is the one class ``Study`` and its ask/tell logic; the SQL is
-:mod:`mfgait.study.storage`, the history's data :mod:`~mfgait.study.history`, the create checks
-:mod:`~mfgait.study.settings`, the operator channel :mod:`~mfgait.study.channel`, the declined trials
-:mod:`~mfgait.study.declined`.
 """
 
 from __future__ import annotations
