@@ -271,6 +271,68 @@ def test_lengthscales_stay_within_two_box_widths() -> None:
     b = np.array([[0.0, 4.0], [0.0, 2.0]])
     X = b[:, 0] + rng.random((40, 2)) * (b[:, 1] - b[:, 0])
     y = 3.0 * X[:, 0] - X[:, 1]
-    f = fit_map(ModelSpec(), b, X, np.zeros(40, dtype=int), y)
+    f = fit_map(ModelSpec(kernel="rq"), b, X, np.zeros(40, dtype=int), y)
     assert np.all(np.asarray(f.lengthscales) <= hf.LS_MAX_WIDTHS * (b[:, 1] - b[:, 0]) * (1 + 1e-9))
     assert np.asarray(f.lengthscales) == pytest.approx(hf.LS_MAX_WIDTHS * (b[:, 1] - b[:, 0]), rel=1e-6)
+
+
+def _sklearn_lml(kernel: str, f: ModelSpec, X: np.ndarray, y: np.ndarray) -> float:
+    """Single-fidelity log marginal likelihood of a fitted spec by scikit-learn (the oracle)."""
+    from sklearn.gaussian_process import GaussianProcessRegressor
+    from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Matern, RationalQuadratic, WhiteKernel
+
+    ls = np.asarray(f.lengthscales)
+    if kernel == "se":
+        base = RBF(ls, "fixed")
+    elif kernel == "matern52":
+        base = Matern(ls, "fixed", nu=2.5)
+    else:  # sklearn's RQ is isotropic: the oracle is used with equal lengthscales only
+        assert np.allclose(ls, ls[0])
+        base = RationalQuadratic(float(ls[0]), f.alpha, "fixed", "fixed")
+    k = ConstantKernel(f.std_sim**2, "fixed") * base + WhiteKernel(f.noise_sim**2, "fixed")
+    gp = GaussianProcessRegressor(k, alpha=1e-12, optimizer=None, normalize_y=False).fit(X, y - f.mean_sim)
+    return float(gp.log_marginal_likelihood_value_)
+
+
+def test_auto_kernel_picks_the_highest_log_posterior() -> None:
+    """kernel="auto": every candidate is fitted; the result is the candidate with the highest MAP log posterior,
+    and each recorded value is scikit-learn's log marginal likelihood at that candidate's MAP plus the
+    log-normal hyperprior (checked for SE and Matern-5/2, whose ARD forms sklearn has)."""
+    rng = np.random.default_rng(3)
+    X = rng.random((30, 2))
+    y = np.sin(4 * X[:, 0]) + 0.5 * np.cos(3 * X[:, 1])
+    delta = np.zeros(30)
+    f = fit_map(ModelSpec(), B2, X, delta, y)
+    assert set(f.evidence) == {"rq", "se", "matern52"}
+    assert f.kernel == max(f.evidence, key=f.evidence.get)
+    for k in ("se", "matern52"):
+        one = fit_map(ModelSpec(kernel=k), B2, X, delta, y)
+        centre = hf._pack(hf.prior_centre(ModelSpec(kernel=k), B2, X, delta, y), B2)
+        log_prior = -0.5 * float(np.sum((hf._pack(one, B2) - centre) ** 2))  # prior_log_std = 1
+        assert f.evidence[k] == pytest.approx(_sklearn_lml(k, one, X, y) + log_prior, abs=1e-3)
+    assert f.kernel == "se"  # a smooth function: the SE kernel is far more probable
+
+
+def test_auto_kernel_on_rough_data_is_not_se() -> None:
+    """A path with kinks (|x - c| terms): the SE kernel's evidence is not the highest."""
+    rng = np.random.default_rng(4)
+    X = rng.random((40, 2))
+    y = np.abs(X[:, 0] - 0.3) + np.abs(X[:, 1] - 0.6) + 0.5 * np.abs(X[:, 0] - 0.7)
+    f = fit_map(ModelSpec(), B2, X, np.zeros(40), y)
+    assert f.kernel != "se", f.evidence
+
+
+def test_auto_kernel_warm_start_and_unfitted() -> None:
+    """A warm start of any candidate kernel is accepted (and reused below the refit cadence); an unfitted auto
+    spec is the thesis's RQ."""
+    rng = np.random.default_rng(5)
+    X = rng.random((20, 2))
+    y = np.sin(4 * X[:, 0]) + X[:, 1]
+    first = fit_map(ModelSpec(), B2, X, np.zeros(20), y)
+    assert first.kernel in ("rq", "se", "matern52") and first.fitted_on == 20
+    again = fit_map(replace(ModelSpec(), fit_start=first.to_dict()), B2, X, np.zeros(20), y)
+    assert again.kernel == first.kernel
+    assert again.evidence[first.kernel] >= first.evidence[first.kernel] - 1e-6
+    assert ModelSpec(fit=False).resolved_kernel() == "rq"
+    gp = ModelSpec(fit=False).build_gp(B2)
+    assert type(gp.kernel.kernel_sim).__name__ == type(ModelSpec(kernel="rq").build_gp(B2).kernel.kernel_sim).__name__

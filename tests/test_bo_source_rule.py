@@ -112,3 +112,16 @@ def test_no_safe_point_means_simulation() -> None:
 def test_bad_rule_is_a_config_error() -> None:
     with pytest.raises(ConfigError, match="source_rule"):
         MultiFidelityES({**FAST, "source_rule": "ucb"})
+
+
+def test_rule_sends_the_robot_to_the_real_argmax() -> None:
+    """When the rule turns a simulation at x_t (the sim's argmax of (4.21)) into a real query, the robot goes to
+    the real source's own argmax of dH_real / u_real, not to x_t: the simulation's best point is not where a
+    real evaluation says most about the real minimum."""
+    new = _run("threshold", 0.5, 40, 8)
+    switched = [p for p in new if p.info["source_rule"]["source_dh"] == "sim" and p.source == "real"]
+    assert switched
+    for p in switched:
+        x_t = np.asarray(p.info["source_rule"]["x_t"])
+        assert p.info["dH_selected"] == pytest.approx(p.info["dH"]["real"])
+        assert not np.allclose(p.x, x_t)

@@ -54,7 +54,7 @@ from scipy.linalg import cho_solve, lapack
 from scipy.optimize import minimize
 
 from mfgait.bo.gp import MultiFidelityGP, robust_cholesky
-from mfgait.bo.spec import ModelSpec
+from mfgait.bo.spec import AUTO_KERNEL, KERNEL_CANDIDATES, ModelSpec
 
 REFIT_ALWAYS_UNTIL = 300  # observations: up to here every proposal refits (median 0.05 s at n=150, 4-D, loaded machine)
 REFIT_GROWTH = 0.05  # beyond: refit when the history grew by 5% since the last fit
@@ -120,7 +120,8 @@ def data_prior(spec: ModelSpec, bounds: np.ndarray, X: np.ndarray, delta: np.nda
 def _kernels(spec: ModelSpec, ls: np.ndarray, s_sim: float, s_err: float):
     from mfgait.bo.kernels import make_kernel
 
-    return make_kernel(spec.kernel, ls, s_sim, spec.alpha), make_kernel(spec.kernel, ls, s_err, spec.alpha)
+    k = spec.resolved_kernel()
+    return make_kernel(k, ls, s_sim, spec.alpha), make_kernel(k, ls, s_err, spec.alpha)
 
 
 def prior_centre(spec: ModelSpec, bounds: np.ndarray, X: np.ndarray, delta: np.ndarray, y: np.ndarray) -> ModelSpec:
@@ -247,7 +248,9 @@ def _warm(spec: ModelSpec, d: int) -> ModelSpec | None:
         start = ModelSpec.from_dict(dict(raw))
     except (TypeError, ValueError):
         return None
-    if start.lengthscales is None or len(start.lengthscales) != d or start.kernel != spec.kernel:
+    if start.lengthscales is None or len(start.lengthscales) != d:
+        return None
+    if start.kernel != spec.kernel and not (spec.kernel == AUTO_KERNEL and start.kernel in KERNEL_CANDIDATES):
         return None
     return start
 
@@ -268,6 +271,16 @@ def fit_map(
 
     Warm start: ``spec.fit_start`` (a fitted spec's dict); the cadence of :func:`needs_refit` may return
     it unchanged. The prior centre is :func:`prior_centre`; L-BFGS-B with the analytic gradient.
+
+    ``spec.kernel == "auto"``: type-II model selection over the kernel family (Rasmussen & Williams 2006,
+    Sec. 5.2 and 5.4: compare models by their marginal likelihood, here its MAP value with the same
+    hyperprior for every kernel). Each kernel of ``KERNEL_CANDIDATES`` is fitted (from the warm start's
+    values when there is one, whichever kernel it had) and the kernel with the highest
+    ``log p(y | X, h) + log p(h)`` at its MAP is returned, with every candidate's value in ``evidence``. The
+    thesis fixes the RQ kernel with alpha = 0.25 for the robot's cost; a smooth analytic function is far
+    more probable under the SE kernel (its real-minus-sim error too), and a kernel the data disfavour
+    spreads what a few real points say about the error latent over too short a range: the
+    recommendation then stays at the simulation's optimum.
     """
     bounds = np.asarray(bounds, dtype=float)
     d = bounds.shape[0]
@@ -278,6 +291,21 @@ def fit_map(
     start = _warm(spec, d)
     if start is not None and not needs_refit(start, n):
         return replace(start, fit=False, fit_start=None)
+    kw = {"n_starts": n_starts, "prior_log_std": prior_log_std, "box": box, "maxiter": maxiter, "seed": seed}
+    if spec.kernel != AUTO_KERNEL:
+        return _fit_kernel(spec, start, bounds, X, delta, y, **kw)[0]
+    fits = {k: _fit_kernel(replace(spec, kernel=k), None if start is None else replace(start, kernel=k),
+                           bounds, X, delta, y, **kw) for k in KERNEL_CANDIDATES}
+    best = max(KERNEL_CANDIDATES, key=lambda k: fits[k][1])  # ties -> the first listed
+    return replace(fits[best][0], evidence={k: float(v) for k, (_, v) in fits.items()})
+
+
+def _fit_kernel(spec: ModelSpec, start: ModelSpec | None, bounds: np.ndarray, X: np.ndarray, delta: np.ndarray,
+                y: np.ndarray, n_starts: int, prior_log_std: float, box: float, maxiter: int,
+                seed: int) -> tuple[ModelSpec, float]:
+    """The MAP fit of one kernel (``spec.kernel``) and its log posterior ``log p(y|h) + log p(h)`` (the
+    normal prior's constant dropped, the same for every kernel)."""
+    d, n = bounds.shape[0], X.shape[0]
     centre_spec = prior_centre(replace(spec, fit_start=None), bounds, X, delta, y)
     centre = _pack(centre_spec, bounds)
     resid = y - (centre_spec.mean_sim + delta * centre_spec.mean_err)
@@ -311,7 +339,7 @@ def fit_map(
                            options={"maxiter": maxiter})
             if res.fun < best_val:
                 best_theta, best_val = np.asarray(res.x, dtype=float), float(res.fun)
-    return _unpack(centre_spec, best_theta, d, n)
+    return _unpack(centre_spec, best_theta, d, n), -best_val
 
 
 def fitted(spec: ModelSpec, bounds: np.ndarray, X: np.ndarray, delta: np.ndarray, y: np.ndarray,

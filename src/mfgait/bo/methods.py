@@ -525,11 +525,16 @@ class MultiFidelityES(EntropySearchReal):
       s_eps). Once the simulation is resolved at x_t to within gamma, the remaining uncertainty about the
       real cost there is mostly the error latent's, which no simulation reduces; (4.21) cannot see that
       when the prior decides s_eps (before any real data nothing identifies it), and then keeps its
-      dH_sim comparable to dH_real through the shared latent. As in MF-GP-UCB the rule only picks the
-      fidelity of x_t: the real query is made at x_t when P_real(fall) <= p_fall_real there, otherwise the
-      simulation is queried at x_t (the fall gate always wins; sending the robot to another point instead
-      turned gait4d into real-only ES on the safe set: 27 and 30 of the 30 real queries of seeds 0 and 1
-      went elsewhere, and the recommendations were 5.5 and 3.5% worse than the default gains).
+      dH_sim comparable to dH_real through the shared latent. The simulation at x_t is then worth nothing,
+      so the best remaining choice of (4.21) is the real source's own: the real query is made at the argmax
+      of dH_real / u_real (the principle: a query must be informative about the *real* minimum, as in
+      MF-GP-UCB, whose x_t maximizes a bound on the real function, not the simulation's). Making the real
+      query at x_t itself, the argmax for the simulation, wasted it: on currin (5 seeds, budget 30) such real
+      queries had dH_real 0.003 where the real argmax had 0.38, and the median final regret was 0.0315
+      against 0.013 with this choice (benchmarks/RESULTS.md, "Where the cost goes"). When P_real(fall) >
+      p_fall_real at x_t the simulation is queried at x_t (the fall gate always wins; sending the robot to
+      another point instead turned gait4d into real-only ES on the safe set: 27 and 30 of the 30 real
+      queries of seeds 0 and 1 went elsewhere, and the recommendations were 5.5 and 3.5% worse than the default gains).
       ``info["source_rule"]`` records sigma_sim(x_t), gamma and why the source was chosen.
 
     Why "threshold" is the default (measured after the rule was written; gait4d at u_real / u_sim = 3,
@@ -561,9 +566,10 @@ class MultiFidelityES(EntropySearchReal):
         if sig > gamma:
             rec["why"] = "sigma_sim(x_t) > gamma: the simulation is still informative at x_t"
             return x, chosen, reason
-        if not models.safety.active or bool(models.safety.real_allowed(x[None])[0]):
-            rec["why"] = "sigma_sim(x_t) <= gamma: real query at x_t"
-            return x, "real", reason or "no fall model"
+        if "real" in best and (not models.safety.active or bool(models.safety.real_allowed(x[None])[0])):
+            rec["why"] = "sigma_sim(x_t) <= gamma: real query at the real source's argmax of dH_real / u_real"
+            rec["x_t"] = [float(v) for v in x]
+            return best["real"][0], "real", reason or "no fall model"
         rec["why"] = "sigma_sim(x_t) <= gamma but P_real(fall) > p_fall_real at x_t: simulation at x_t"
         return x, chosen, reason
 

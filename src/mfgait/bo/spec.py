@@ -8,16 +8,23 @@ from typing import Any
 import numpy as np
 
 from mfgait.bo.gp import MultiFidelityGP
-from mfgait.bo.kernels import make_kernel
+from mfgait.bo.kernels import KERNELS, make_kernel
 
 PRIORS = ("data", "spec")
+AUTO_KERNEL = "auto"  # the kernel chosen by the fit's evidence among KERNEL_CANDIDATES (mfgait.bo.hyperfit)
+KERNEL_CANDIDATES = KERNELS  # every kernel of mfgait.bo.kernels
+UNFITTED_AUTO_KERNEL = "rq"  # "auto" without a fit (fit=False, or too few points to fit): the thesis's RQ
 
 
 @dataclass
 class ModelSpec:
     """Hyperparameters of the multi-fidelity GP (JSON-able).
 
-    ``lengthscales=None`` means the thesis default width/8 per dimension (Sec. 5.2) for a fixed model;
+    ``kernel="auto"`` (the default) lets the MAP fit choose the kernel: every kernel of
+    ``KERNEL_CANDIDATES`` is fitted and the one with the highest log posterior at its MAP is used
+    (:func:`mfgait.bo.hyperfit.fit_map`); an unfitted ``"auto"`` spec is the thesis's RQ. ``evidence`` is set
+    on such a fitted spec: each candidate's log posterior. ``lengthscales=None`` means the thesis default
+    width/8 per dimension (Sec. 5.2) for a fixed model;
     the same lengthscales and ``alpha`` are used for k_sim and k_eps. ``std_sim`` and ``std_err`` are the
     signal std of k_sim and k_eps; see :meth:`from_thesis` for the (s_tot, kappa) parametrization (5.13).
 
@@ -32,7 +39,7 @@ class ModelSpec:
     was fitted on (None otherwise).
     """
 
-    kernel: str = "rq"
+    kernel: str = AUTO_KERNEL
     lengthscales: list[float] | None = None
     alpha: float = 0.25
     std_sim: float = 6.0
@@ -45,6 +52,7 @@ class ModelSpec:
     prior: str = "data"
     fit_start: dict | None = None
     fitted_on: int | None = None
+    evidence: dict | None = None
 
     def __post_init__(self) -> None:
         if self.prior not in PRIORS:
@@ -70,6 +78,10 @@ class ModelSpec:
             raise ValueError(f"unknown model spec field(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
         return cls(**d)
 
+    def resolved_kernel(self) -> str:
+        """The kernel a GP of this spec uses: ``kernel``, or the thesis's RQ for an unfitted ``"auto"``."""
+        return UNFITTED_AUTO_KERNEL if str(self.kernel).lower() == AUTO_KERNEL else self.kernel
+
     def resolved_lengthscales(self, bounds: np.ndarray) -> np.ndarray:
         """The lengthscales, or width/8 per dimension when unset (Sec. 5.2)."""
         bounds = np.asarray(bounds, dtype=float)
@@ -86,8 +98,8 @@ class ModelSpec:
         """An unfitted :class:`MultiFidelityGP` with these hyperparameters."""
         ls = self.resolved_lengthscales(bounds)
         return MultiFidelityGP(
-            make_kernel(self.kernel, ls, self.std_sim, self.alpha),
-            make_kernel(self.kernel, ls, self.std_err, self.alpha),
+            make_kernel(self.resolved_kernel(), ls, self.std_sim, self.alpha),
+            make_kernel(self.resolved_kernel(), ls, self.std_err, self.alpha),
             mean_sim=self.mean_sim,
             mean_err=self.mean_err,
             noise_sim=self.noise_sim,

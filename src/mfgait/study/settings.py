@@ -15,6 +15,7 @@ import numpy as np
 from mfgait.bo import SOURCES, ModelSpec
 from mfgait.bo.kernels import KERNELS, make_kernel
 from mfgait.bo.options import MethodOptions, ModelOptions, method_settings, options_for, recommend_options
+from mfgait.bo.spec import AUTO_KERNEL
 from mfgait.study.trial import StudyInputError
 
 #: what a study keeps in its ``options`` that is not a setting of its method: the experiment config, the
@@ -80,10 +81,10 @@ def validate_params(params: Any) -> list[tuple[str, float, float]]:
 def validate_model(spec: ModelSpec, d: int) -> None:
     """Refuse hyperparameters no GP can use (else every ``ask`` fails later with a bare ValueError)."""
     try:
-        make_kernel(str(spec.kernel), np.ones(d), 1.0, 0.25)
+        make_kernel(str(spec.resolved_kernel()), np.ones(d), 1.0, 0.25)
     except (ValueError, AttributeError) as exc:
         raise StudyInputError(f"study model: kernel {spec.kernel!r} is unknown; choose one of "
-                              f"{', '.join(KERNELS)}") from exc
+                              f"{', '.join((*KERNELS, AUTO_KERNEL))}") from exc
 
     def number(field: str, v: Any, positive: bool) -> None:
         ok = not isinstance(v, bool) and isinstance(v, numbers.Real) and math.isfinite(float(v))

@@ -18,7 +18,7 @@ MODEL_PRIORS = ("auto", "data", "config")
 class ModelConfig:
     """[model]: GP hyperparameters in the thesis's parametrization (5.13)."""
 
-    kernel: str = _SPEC.kernel
+    kernel: str = _SPEC.kernel  # "auto": with fit, chosen by the evidence (bo.hyperfit); unfitted "rq"
     s_tot: float = 10.0
     kappa: float = 0.6
     lengthscales: list[float] | None = None  # None: theta_max / 8 per dimension
@@ -38,7 +38,7 @@ def parse_model(data: Any, path: Path, n_parameters: int) -> ModelConfig:
     d = ModelConfig()
     mt = Table(path, "model", data)
     model = ModelConfig(
-        kernel=mt.string("kernel", d.kernel, KERNELS),
+        kernel=mt.string("kernel", d.kernel, (*KERNELS, "auto")),
         s_tot=mt.number("s_tot", d.s_tot, positive=True),
         kappa=mt.number("kappa", d.kappa, nonneg=True),
         lengthscales=mt.finite_list("lengthscales", n_parameters, positive=True),
