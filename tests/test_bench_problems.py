@@ -164,3 +164,19 @@ def test_load_user_problem_and_errors():
                      ("test_bench_problems:NO_BOUNDS", "no 'bounds'"), ("gp-prior-2d@x", "seed")]:
         with pytest.raises(ConfigError, match=msg):
             load_problem(bad)
+
+
+def test_truth_tests_sim_right_and_wrong_about_the_optimum():
+    """The nearly-right simulation's minimizer is (almost) the real one; the unrelated one's is far off."""
+    right, wrong = BUILTIN["truth-biased"](), BUILTIN["truth-unrelated"]()
+    x = np.random.default_rng(0).uniform(-5, 5, (4000, 2))
+    ref = 0.5 * np.sum(x**4 - 16 * x**2 + 5 * x, axis=1)  # Styblinski-Tang, written out
+    np.testing.assert_allclose(right.evaluate(x, "real"), ref, rtol=1e-12, atol=1e-10)
+    bias = right.evaluate(x, "sim") - ref
+    assert 1.0 <= bias.min() and bias.max() <= 5.0 and np.std(bias) < 0.05 * np.std(ref)
+    _, x_right = dense_minimum(right.f_sim, right.bounds)
+    _, x_wrong = dense_minimum(wrong.f_sim, wrong.bounds)
+    assert right(x_right, "real") - right.optimum < 0.01
+    assert wrong(x_wrong, "real") - wrong.optimum > 100
+    assert abs(np.corrcoef(ref, wrong.evaluate(x, "sim"))[0, 1]) < 0.3
+    assert right.model.fit and wrong.model.fit  # the default model, no offline hyperparameters

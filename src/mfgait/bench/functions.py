@@ -128,3 +128,27 @@ def hartmann3_real(X: np.ndarray) -> np.ndarray:
 
 def hartmann3_sim(X: np.ndarray) -> np.ndarray:
     return _hartmann3(X, HARTMANN3_ALPHA + 2 * HARTMANN3_DELTA)
+
+
+# ---------------------------------------------------------------- truth tests (Styblinski-Tang, 2-D)
+def styblinski_tang(X: np.ndarray) -> np.ndarray:
+    """Styblinski-Tang, 0.5 sum_i (x_i^4 - 16 x_i^2 + 5 x_i), x in [-5, 5]^2: four basins, the global
+    minimum -78.3323 at x_i = -2.903534 (Styblinski and Tang 1990)."""
+    x1, x2 = _cols(X, 2)
+    return 0.5 * (x1**4 - 16 * x1**2 + 5 * x1 + x2**4 - 16 * x2**2 + 5 * x2)
+
+
+def small_smooth_bias(X: np.ndarray) -> np.ndarray:
+    """An offset of 3 plus a slow wave of amplitude 2 (std about 1 on the box, 2% of Styblinski-Tang's 46)."""
+    x1, x2 = _cols(X, 2)
+    return 3.0 + 2.0 * np.sin(0.3 * x1 + 0.5) * np.cos(0.25 * x2)
+
+
+def nearly_right_sim(X: np.ndarray) -> np.ndarray:
+    return styblinski_tang(X) + small_smooth_bias(X)
+
+
+def unrelated_sim(X: np.ndarray) -> np.ndarray:
+    """A wave with its minimum in another corner (correlation 0.16 with Styblinski-Tang on the box)."""
+    x1, x2 = _cols(X, 2)
+    return 40.0 * np.sin(0.8 * x1 + 1.0) * np.cos(0.6 * x2 - 0.5) + 4.0 * x2

@@ -128,6 +128,29 @@ def hartmann3() -> Problem:
     )
 
 
+# The truth tests: the same real function, a simulation that is right about the optimum and one that is wrong
+# everywhere. No offline hyperparameters: they use the library default model (ModelSpec(), MAP-fitted), as a
+# new problem would.
+_ST_OPT, _ST_X = -78.33233140754282, [-2.903534027771178] * 2
+
+
+def truth_biased() -> Problem:
+    return Problem(
+        "truth-biased", [(-5.0, 5.0)] * 2, fn.styblinski_tang, fn.nearly_right_sim, _ST_OPT, ModelSpec(),
+        argmin=list(_ST_X),
+        description="truth test: Styblinski-Tang, sim = real + a small smooth bias (its minimizer's real regret "
+                    "is 0.003)",
+    )
+
+
+def truth_unrelated() -> Problem:
+    return Problem(
+        "truth-unrelated", [(-5.0, 5.0)] * 2, fn.styblinski_tang, fn.unrelated_sim, _ST_OPT, ModelSpec(),
+        argmin=list(_ST_X),
+        description="truth test: Styblinski-Tang, sim = an unrelated wave (its minimizer's real regret is 129)",
+    )
+
+
 def gp_prior(dim: int, seed: int = 0) -> Problem:
     sample = GPPriorSample(dim, seed)
     bounds = [(0.0, 1.0)] * dim
@@ -146,6 +169,8 @@ BUILTIN: dict[str, Callable[[], Problem]] = {
     "hartmann3": hartmann3,
     "gp-prior-1d": lambda: gp_prior(1),
     "gp-prior-2d": lambda: gp_prior(2),
+    "truth-biased": truth_biased,
+    "truth-unrelated": truth_unrelated,
 }
 
 
