@@ -266,6 +266,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--methods", default=",".join(DEFAULT_METHODS),
                    help=f"comma-separated; mfgait: {', '.join(MFGAIT_METHODS)}; peers: {', '.join(PEER_METHODS)}")
     p.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1 (default 10)")
+    p.add_argument("--plot", type=Path, default=None, metavar="P.png",
+                   help="write the sample-efficiency figure (median regret vs cumulative cost, quartile bands, one "
+                        "line per method, a panel per problem); with --report-only --no-results: of --out's runs")
     p.add_argument("--seed-list", default="", help="comma-separated seeds instead of 0..N-1 (spot checks)")
     p.add_argument("--budget", type=float, default=20.0, help="total cost budget per run (default 20)")
     p.add_argument("--budget-for", action="append", default=[], metavar="PROBLEM=C",
@@ -361,10 +364,26 @@ def _save(path: Path, data: dict) -> None:
     os.replace(tmp, path)
 
 
+def plot(data: dict, path: Path) -> Path:
+    """The sample-efficiency figure of ``mfgait bench --plot`` for every problem of ``data`` (all its methods)."""
+    from mfgait.bench.efficiency_plot import plot_efficiency
+
+    budgets = data.get("budgets", {})
+    panels = {}
+    for prob in data.get("problems", []):
+        runs = [r for r in data["runs"] if r["problem"] == prob]
+        if runs:
+            panels[prob] = (runs, float(budgets.get(prob, data.get("budget", 20.0))))
+    return plot_efficiency(panels, path)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from benchmarks.peers.report import write_results
 
+    if args.report_only and args.plot is not None and args.no_results:  # only the figure of a stored run
+        plot(json.loads(args.out.read_text()), args.plot)
+        return 0
     if args.report_only:
         data = json.loads(args.out.read_text()) if args.out.exists() else {"runs": []}
         for other in args.merge:
@@ -459,6 +478,8 @@ def main(argv: list[str] | None = None) -> int:
         _save(args.out, data)
     data["hardware_end"] = {"loadavg": hardware()["loadavg"]}
     _save(args.out, data)
+    if args.plot is not None:
+        plot(data, args.plot)
     if not args.no_results:
         write_results(data, args.results)
         print(f"rewrote the peer section of {args.results}", file=sys.stderr)

@@ -78,6 +78,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="an option passed to the method (repeatable), e.g. --option n_representers=50")
     p.add_argument("--workdir", type=Path, default=None, help="keep the study databases here (default: temporary)")
     p.add_argument("--json", type=Path, default=None, help="write the full result (traces) as JSON here")
+    p.add_argument("--plot", type=Path, default=None, metavar="P.png",
+                   help="write the sample-efficiency figure here: median inference regret against cumulative cost, "
+                        "quartile bands, one line per method")
     p.add_argument("--speed", action="store_true", help="run the speed benchmark instead")
     p.add_argument("--repeats", type=_count, default=3, help="--speed: asks timed per setting (default 3)")
     p.add_argument("--sizes", type=_sizes, default=None, metavar="D:N,...",
@@ -151,6 +154,8 @@ def run(args: argparse.Namespace) -> int:
     from mfgait.bench.runner import format_table, run_benchmark
 
     problem = load_problem(args.problem)
+    if args.plot is not None and getattr(problem, "optimum", None) is None:
+        raise ConfigError(f"--plot {args.plot}: problem {args.problem!r} has no 'optimum', so no regret to draw")
     if args.sim_cost is not None or args.real_cost is not None:
         costs = dict(problem.costs)
         if args.sim_cost is not None:
@@ -167,6 +172,10 @@ def run(args: argparse.Namespace) -> int:
     result["command"] = " ".join(["mfgait", *sys.argv[1:]])
     result["code"] = code
     _write_json(args.json, result)
+    if args.plot is not None:
+        from mfgait.bench.efficiency_plot import plot_efficiency
+
+        plot_efficiency({args.problem: (result["runs"], args.budget)}, args.plot)
     if getattr(problem, "optimum", None) is None:
         print("(the problem has no 'optimum': regret is not available; see rec_value in the JSON)")
     print(format_table(result["summary"], result["budgets"],
