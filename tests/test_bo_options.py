@@ -125,3 +125,19 @@ def test_study_create_refuses_a_bad_option_and_keeps_its_own_keys(tmp_path) -> N
                               "n_candidates": 64})
     assert s.method_options == options_for("es", {"n_candidates": 64})
     s.close()
+
+
+def test_the_config_key_p_safe_reaches_the_method(tmp_path) -> None:
+    from pathlib import Path
+
+    from mfgait.experiment.config import SafetyConfig, load_config
+    from mfgait.experiment.study_setup import study_options
+    from mfgait.study.settings import method_options
+
+    assert SafetyConfig().p_safe == ModelOptions().p_safe  # one default: the config takes the methods'
+    example = Path(__file__).resolve().parents[1] / "examples" / "foot2d.toml"
+    assert "p_safe" not in study_options(load_config(example, use_calibration=False), "mfes")
+    cfg = load_config(example, use_calibration=False, overrides=["safety.p_safe=0.3"])
+    assert method_options("mfes", study_options(cfg, "mfes")).p_safe == 0.3
+    with pytest.raises(ConfigError, match="p_safe"):
+        load_config(example, use_calibration=False, overrides=["safety.p_safe=1.5"])

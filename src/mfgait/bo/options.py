@@ -25,7 +25,7 @@ from typing import Any
 
 from mfgait.bo.choices import DH_METHODS, MEASURES, METHODS, SOURCE_RULES, SOURCES, TRANSFORMS, W_RULES
 from mfgait.bo.fall_budget import BudgetState
-from mfgait.bo.fall_model import FallSpec
+from mfgait.bo.fall_spec import FallSpec
 from mfgait.errors import ConfigError
 
 

@@ -12,7 +12,7 @@ import numpy as np
 
 from mfgait.errors import ConfigError, StorageError
 from mfgait.experiment import costing
-from mfgait.experiment.config import ExperimentConfig
+from mfgait.experiment.config import ExperimentConfig, SafetyConfig
 from mfgait.experiment.executors import check_executor
 from mfgait.experiment.sim_eval import SimBatch
 from mfgait.robot.base import RealBackend
@@ -95,6 +95,8 @@ def study_options(cfg: ExperimentConfig, method: str) -> dict[str, Any]:
     }
     if cfg.cost.falls == "constraint":
         opts.update(p_fall_real=cfg.safety.p_fall_real, p_fall_recommend=cfg.safety.p_fall_recommend)
+        if cfg.safety.p_safe != SafetyConfig.p_safe:  # only when set: a study without it keeps its options
+            opts["p_safe"] = cfg.safety.p_safe
         if cfg.sim.probes:
             opts["p_probe_fall"] = cfg.safety.p_probe_fall
         fm = {k: True for k, on in (("fit", cfg.safety.fit_fall_model), ("fit_err", cfg.safety.fit_fall_error)) if on}
@@ -183,7 +185,8 @@ def _cost_setup_difference(cfg: ExperimentConfig, stored: dict) -> tuple[str, An
 
 # the options a study fixes when it is created (study_options), by the config key they come from
 _KEPT_OPTIONS = (("p_fall_real", "[safety] p_fall_real"), ("p_fall_recommend", "[safety] p_fall_recommend"),
-                 ("p_probe_fall", "[safety] p_probe_fall"), ("fall_model", "[safety] fit_fall_model"),
+                 ("p_probe_fall", "[safety] p_probe_fall"), ("p_safe", "[safety] p_safe"),
+                 ("fall_model", "[safety] fit_fall_model"),
                  ("transform", "[model] transform"), ("source_rule", "[sources] rule"))
 
 
