@@ -5,7 +5,8 @@
 
 Each (problem, seed) runs ``mfgait.bench.runner.run_one`` with MF-ES and the library default ``ModelSpec()``
 (what ``python -m benchmarks.peers.compare --methods mfes-fit`` runs). Then every proposal is replayed from
-its stored history and fitted hyperparameters (no refit) to read what the model believed there:
+its stored history and fitted hyperparameters (no refit) to read what the model believed there (the method
+options object of ``mfgait.bo.options``; trees before it need the options in ``Problem`` instead):
 
 - the budget split: cumulative cost on each source;
 - the discrepancy latent: the fitted kernel, ``std_err / std_sim`` and the lengthscales / box width;
@@ -15,8 +16,7 @@ its stored history and fitted hyperparameters (no refit) to read what the model 
 - the recommendation's real regret against the best real point's.
 
 The summary prints, per problem, the median over seeds at four budget fractions, and the count of the
-source rule's reasons. It reads only ``info`` keys present since the MAP fit became the default, so it runs
-against older trees too (``PYTHONPATH=OLD/src``).
+source rule's reasons.
 """
 
 from __future__ import annotations
@@ -71,10 +71,11 @@ def diagnose_run(name: str, seed: int, budget: float, init_real: int, init_sim: 
             d = np.array([1 if h.source == "real" else 0 for h in hist])
             y = np.array([float(h.value) for h in hist])
             spec = ModelSpec.from_dict(dict(t.info["fitted_spec"]))
-            opts = {**options, "transform": t.info.get("transform", "identity")}
+            opts = {k: v for k, v in options.items() if k in ("transform", "n_representers", "measure")}
+            opts["transform"] = t.info.get("transform", opts.get("transform", "identity"))
             pb = Problem(b, dict(problem.costs), replace(ModelSpec(), fit=False), X, d, y,
-                         np.random.default_rng(list(t.info.get("rng_key", [seed, i]))), opts, gp_spec=spec)
-            m = MultiFidelityES()
+                         np.random.default_rng(list(t.info.get("rng_key", [seed, i]))), gp_spec=spec)
+            m = MultiFidelityES(opts)
             models, info = m._start(pb)
             es, _ = m._entropy_search(pb, models, info)
             pmin = np.exp(es.ep.logP)
