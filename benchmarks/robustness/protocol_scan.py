@@ -8,6 +8,8 @@ improvement over the default gains are the target "90% of the best improvement" 
 
     nice -n 10 python benchmarks/robustness/protocol_scan.py examples/foot2d_robust.toml --grid 5 \
         --json runs/robustness/protocol_scan.json
+    nice -n 10 python benchmarks/robustness/protocol_scan.py examples/foot2d_robust.toml --grid 4 \
+        --range FootAngleY.P=0.3:0.75 FootAngleY.D=0.6:1.2 --json runs/robustness/protocol_scan_fine.json
 """
 
 from __future__ import annotations
@@ -31,6 +33,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("config", type=Path)
     ap.add_argument("--grid", type=int, default=5, help="points per gain (default 5)")
+    ap.add_argument("--range", nargs="+", default=[], metavar="NAME=LO:HI",
+                    help="scan NAME over [LO, HI] instead of its config bounds")
     ap.add_argument("--trials", type=int, default=15, help="standard trials per point (default 15)")
     ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--world", default="proxy", choices=("proxy", "sim"))
@@ -44,7 +48,12 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"{a.config}: the scan is for two learned gains, the config learns {names}")
     penalty, _ = penalty_setup(facts["penalty"], names)
     default = {p.name: float(p.default) for p in cfg.parameters}
-    axes = [np.linspace(p.low, p.high, a.grid) for p in cfg.parameters]
+    ranges = {}
+    for item in a.range:
+        name, _, span = item.partition("=")
+        lo, _, hi = span.partition(":")
+        ranges[name] = (float(lo), float(hi))
+    axes = [np.linspace(*ranges.get(p.name, (p.low, p.high)), a.grid) for p in cfg.parameters]
 
     def setup(point: dict[str, float]) -> EvalSetup:
         return EvalSetup(names, point, default, facts["fixed_gains"], plane=cfg.plane, world=a.world,
