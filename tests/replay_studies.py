@@ -50,7 +50,11 @@ _VOLATILE = {"timing", "seconds", "seconds_propose", "seconds_recommend", "realt
 
 
 def fingerprint() -> dict[str, Any]:
-    """What bit-for-bit equality depends on: CPU, Python, numpy, scipy, mujoco and the BLAS in use."""
+    """What bit-for-bit equality depends on: CPU, Python, numpy, scipy, mujoco and the BLAS in use.
+
+    Only the BLAS libraries count: an OpenMP runtime that another test of the same process happened to load
+    (scikit-learn) changes no result here and must not make the replay skip.
+    """
     import mujoco
     import numpy as np
     import scipy
@@ -66,7 +70,7 @@ def fingerprint() -> dict[str, Any]:
                 break
     blas = sorted(
         ({k: str(p.get(k)) for k in ("user_api", "internal_api", "version", "architecture", "num_threads")}
-         for p in threadpool_info()),
+         for p in threadpool_info() if p.get("user_api") == "blas"),
         key=lambda p: json.dumps(p, sort_keys=True),
     )
     return {"cpu": cpu, "machine": platform.machine(), "python": platform.python_version(),

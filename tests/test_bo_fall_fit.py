@@ -191,8 +191,11 @@ def test_config_key_reaches_the_study_options(tmp_path):
                 "sources": {"sim": 1.0, "real": 3.0}, "safety": safety}
         return parse_config(data, tmp_path / "toy.toml")
 
-    assert "fall_model" not in study_options(cfg(), "mfes")  # off: the options a study always had
-    assert study_options(cfg(fit_fall_model=True), "mfes")["fall_model"] == {"fit": True}
+    # the default fits the error latent only; without it, the options a study always had
+    assert study_options(cfg(), "mfes")["fall_model"] == {"fit_err": True}
+    assert "fall_model" not in study_options(cfg(fit_fall_error=False), "mfes")
+    assert study_options(cfg(fit_fall_model=True), "mfes")["fall_model"] == {"fit": True, "fit_err": True}
+    assert study_options(cfg(fit_fall_model=True, fit_fall_error=False), "mfes")["fall_model"] == {"fit": True}
     with pytest.raises(ConfigError, match=r"\[safety\] fit_fall_model") as e:
         cfg(fit_fall_model="on")
     assert "toy.toml" in str(e.value)
