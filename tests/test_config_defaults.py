@@ -86,10 +86,11 @@ def test_stop_defaults_are_the_stop_rules():
 
 
 def test_choice_lists_are_the_numerics_lists():
+    from mfgait.bo.choices import FALL_MODES as BO_FALL_MODES
     from mfgait.experiment.config import FALL_MODES
     from mfgait.study.history import FALL_MODES as STUDY_FALL_MODES
 
-    assert set(FALL_MODES) == set(STUDY_FALL_MODES)
+    assert FALL_MODES is BO_FALL_MODES and STUDY_FALL_MODES is BO_FALL_MODES
     from mfgait.bo import METHODS
     from mfgait.bo.stopping import FILTER_FORMS
     from mfgait.experiment.config import CONFIG_METHODS, KLD_FILTERS

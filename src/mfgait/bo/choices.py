@@ -24,3 +24,6 @@ W_RULES = ("gauss-hermite", "quantiles")
 DH_METHODS = ("fixed_sites", "taylor")
 #: link functions of the fall classifier (:class:`mfgait.bo.fall_model.FallGP`)
 FALL_LINKS = ("probit", "logit")
+#: how the models treat a fallen trial: a learned constraint (the fall classifier; the fallen trial leaves the
+#: cost data) or the thesis's clipped cost J_max (5.11, 5.12) with no fall model
+FALL_MODES = ("constraint", "clip")

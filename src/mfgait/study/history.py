@@ -13,10 +13,9 @@ from typing import Any
 import numpy as np
 
 from mfgait.bo import FallData
+from mfgait.bo.choices import FALL_MODES
 from mfgait.study import info_keys
 from mfgait.study.trial import Trial
-
-FALL_MODES = ("clip", "constraint")
 
 
 def fall_mode(options: Mapping[str, Any]) -> str:

@@ -7,12 +7,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from mfgait.bo.choices import FALL_MODES
 from mfgait.cost.penalty import Penalty
 from mfgait.experiment.config.table import Table
 from mfgait.sim.protocol import TrialConfig
-
-#: = mfgait.study.history.FALL_MODES (tested equal): importing mfgait.study would load the optimizer for a config
-FALL_MODES = ("constraint", "clip")
 
 THESIS_DEFAULT_COST = 16.28  # the thesis's real cost of the hand-tuned gains (Sec. 6.2.3), the unit of s and psi_J
 THESIS_S = Penalty.s  # the thesis's penalty magnitude s (Fig. 5.2)
