@@ -44,6 +44,20 @@ def _columns(path: Path) -> dict[int, str | None]:
         con.close()
 
 
+#: ModelSpec fields added after the fixture was written (5a7171f), with the value an old spec reads back as
+NEW_SPEC_FIELDS = {"evidence": None}
+
+
+def _as_old(spec: dict | None) -> dict | None:
+    """A spec dict as the fixture's version wrote it: the newer fields, at their read-back value, left out."""
+    if spec is None:
+        return None
+    out = {k: v for k, v in spec.items() if not (k in NEW_SPEC_FIELDS and v == NEW_SPEC_FIELDS[k])}
+    if isinstance(out.get("fit_start"), dict):
+        out["fit_start"] = _as_old(out["fit_start"])
+    return out
+
+
 def test_the_fixture_is_a_schema_2_file():
     assert _version(OLD) == "2"
     con = sqlite3.connect(OLD)
@@ -56,7 +70,7 @@ def test_a_schema_2_study_is_upgraded_and_resumes_as_it_did(tmp_path):
     path = tmp_path / "old.db"
     shutil.copy(OLD, path)
     with Study.load(path) as s:
-        assert s.model_for_fit().to_dict() == NEXT["model_for_fit_before"]
+        assert _as_old(s.model_for_fit().to_dict()) == NEXT["model_for_fit_before"]
         before = s.trials
         pending = s.ask()
         assert pending.number == NEXT["pending"] and pending.state == TrialState.RUNNING
@@ -74,10 +88,10 @@ def test_a_schema_2_study_is_upgraded_and_resumes_as_it_did(tmp_path):
     want = NEXT["next"]
     assert (nxt.number, nxt.source) == (want["number"], want["source"])
     assert nxt.params == want["params"]
-    assert nxt.info["fitted_spec"] == want["fitted_spec"]
+    assert _as_old(nxt.info["fitted_spec"]) == want["fitted_spec"]
     assert nxt.info["recommendation"] == want["recommendation"]
     with Study.load(path) as s:  # the new trial's fit is what the next warm start reads
-        assert s.model_for_fit().fit_start == want["fitted_spec"]
+        assert _as_old(s.model_for_fit().fit_start) == want["fitted_spec"]
 
 
 def test_a_read_only_schema_2_study_is_read_as_it_is(tmp_path, monkeypatch):
@@ -91,8 +105,8 @@ def test_a_read_only_schema_2_study_is_read_as_it_is(tmp_path, monkeypatch):
                         lambda p, mode, **kw: False if mode & os.W_OK else real_access(p, mode, **kw))
     with Study.load(path) as s:
         assert s.read_only
-        assert s.model_for_fit().to_dict() == NEXT["model_for_fit_before"]
-        assert s.fitted_model().to_dict() == NEXT["model_for_fit_before"]["fit_start"]
+        assert _as_old(s.model_for_fit().to_dict()) == NEXT["model_for_fit_before"]
+        assert _as_old(s.fitted_model().to_dict()) == NEXT["model_for_fit_before"]["fit_start"]
         assert len(s.trials) == NEXT["pending"] + 1 and s.pending()[0].number == NEXT["pending"]
         assert s.ask().number == NEXT["pending"]  # the pending trial again: nothing written
         with pytest.raises(StorageError, match="read-only"):
