@@ -68,17 +68,19 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _start_dashboard(args: argparse.Namespace, cfg):  # noqa: ANN001 - ExperimentConfig, imported lazily
-    """uvicorn in a background thread of this process, serving the study that ``learn`` opens or creates."""
+    """The dashboard as its own low-priority child process (:mod:`mfgait.dashboard.process`), serving the study
+    that ``learn`` opens or creates; stopped when learning ends."""
     from mfgait.commands.dashboard import require_stack
-    from mfgait.dashboard.server import BackgroundServer, check_port, resolve_token
+    from mfgait.dashboard.process import NICENESS, DashboardProcess
+    from mfgait.dashboard.server import check_port, resolve_token
     from mfgait.experiment.study_setup import default_study_path
 
     require_stack()
     token = resolve_token(args.host, args.token)
     if args.study is None:
         args.study = default_study_path(cfg, args.method or cfg.method)
-    server = BackgroundServer(args.study, args.host, check_port(args.port), token, tuple(args.allow_host))
-    print(f"dashboard: {server.start()}", flush=True)
+    server = DashboardProcess(args.study, args.host, check_port(args.port), token, tuple(args.allow_host))
+    print(f"dashboard: {server.start()} (process {server.proc.pid}, nice {NICENESS})", flush=True)
     from mfgait.commands.dashboard import page_token_note
 
     print(page_token_note(server.page_token, token), flush=True)
