@@ -1,5 +1,6 @@
 """Serving the dashboard with uvicorn: in the foreground (``mfgait dashboard``) or in a background thread
-of the learn process (``mfgait learn --dashboard``), stopped cleanly when learning ends.
+(:class:`BackgroundServer`, which the child process of ``mfgait learn --dashboard`` runs:
+:mod:`mfgait.dashboard.process`), stopped cleanly when learning ends.
 
 The default bind is 127.0.0.1 (this machine only). Any other address needs a token (``--token`` or the
 environment variable ``MFGAIT_DASHBOARD_TOKEN``): the robot network is shared, and the page can approve
