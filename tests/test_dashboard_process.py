@@ -45,6 +45,10 @@ max_real = {max_iter}
 """
 
 
+def _default_sigint() -> None:  # a shell's background job ignores SIGINT, and its children inherit that
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _learn(tmp_path: Path, max_iter: int, port: int = 0) -> tuple[subprocess.Popen, Path]:
     cfg = tmp_path / "proc.toml"
     cfg.write_text(CONFIG.format(max_iter=max_iter))
@@ -53,7 +57,8 @@ def _learn(tmp_path: Path, max_iter: int, port: int = 0) -> tuple[subprocess.Pop
     with out.open("w") as fh:
         proc = subprocess.Popen([sys.executable, "-m", "mfgait.cli", "learn", str(cfg), "--study",
                                  str(tmp_path / "proc.db"), "--dashboard", "--port", str(port)],
-                                stdin=subprocess.DEVNULL, stdout=fh, stderr=subprocess.STDOUT, env=env, cwd=tmp_path)
+                                stdin=subprocess.DEVNULL, stdout=fh, stderr=subprocess.STDOUT, env=env, cwd=tmp_path,
+                                preexec_fn=_default_sigint)
     return proc, out
 
 

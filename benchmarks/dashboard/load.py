@@ -11,7 +11,8 @@
    at every poll). They stop by themselves when learn ends, or after ``--max-seconds``.
 
 Only 127.0.0.1 is used. The JSON (``--out``/load.json) has per endpoint: requests, errors, requests per second,
-latency p50/p95/max; the learner's seconds per proposal (``seconds_propose`` stored with each trial) without
+latency p50/p95/max; the clients' own CPU seconds (they parse every JSON reply, as a page does); the
+learner's seconds per proposal (``seconds_propose`` stored with each trial) without
 and with the clients; the load average before and after. Run it on a quiet machine for a figure to quote
 (a loaded machine's numbers say so: the load average is in the output).
 
@@ -70,12 +71,16 @@ def _env() -> dict[str, str]:
                 MFGAIT_DASHBOARD_TOKEN="")
 
 
+def _default_sigint() -> None:  # a shell's background job ignores SIGINT, and its children inherit that
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _learn(cfg: Path, db: Path, log: Path, dashboard: bool = False) -> subprocess.Popen:
     args = [sys.executable, "-m", "mfgait.cli", "learn", str(cfg), "--study", str(db)]
     if dashboard:
         args += ["--dashboard", "--port", "0"]
     return subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=log.open("w"), stderr=subprocess.STDOUT,
-                            env=_env())
+                            env=_env(), preexec_fn=_default_sigint)
 
 
 def _n_told(db: Path) -> int:
@@ -204,6 +209,13 @@ def _pct(xs: list[float], q: float) -> float | None:
     return s[min(len(s) - 1, int(round(q * (len(s) - 1))))]
 
 
+def _cpu_self() -> float:
+    import resource
+
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
 def run_clients(cfg: Path, db: Path, out: Path, clients: int, interval: float, max_seconds: float,
                 model_every_poll: bool) -> dict:
     """``mfgait learn --dashboard`` to the end of the study's budget, with the clients polling meanwhile."""
@@ -226,6 +238,7 @@ def run_clients(cfg: Path, db: Path, out: Path, clients: int, interval: float, m
 
     pool = [Client(port, interval, stop, model_every_poll, ended) for _ in range(clients)]
     t_start = time.perf_counter()
+    cpu_start = _cpu_self()
     for c in pool:
         c.start()
     # the clients stop when learn says it stopped (its summary), before it closes the server
@@ -240,6 +253,7 @@ def run_clients(cfg: Path, db: Path, out: Path, clients: int, interval: float, m
     for c in pool:
         c.join(60)
     wall = time.perf_counter() - t_start
+    clients_cpu = _cpu_self() - cpu_start  # the clients' CPU time (this process), next to the learner's
     per = {}
     for e in ENDPOINTS:
         xs = [x for c in pool for x in c.samples[e]]
@@ -247,7 +261,8 @@ def run_clients(cfg: Path, db: Path, out: Path, clients: int, interval: float, m
         per[e] = {"requests": len(xs) + len(errs), "errors": len(errs), "error_examples": errs[:3],
                   "requests_per_s": (len(xs) + len(errs)) / wall if wall > 0 else None,
                   "p50_s": _pct(xs, 0.5), "p95_s": _pct(xs, 0.95), "max_s": max(xs) if xs else None}
-    return {"port": port, "seconds": wall, "learn_exit": proc.returncode, "endpoints": per}
+    return {"port": port, "seconds": wall, "clients_cpu_seconds": clients_cpu, "learn_exit": proc.returncode,
+            "endpoints": per}
 
 
 def main() -> int:
@@ -290,7 +305,8 @@ def main() -> int:
     }
     (args.out / "load.json").write_text(json.dumps(doc, indent=1))
     print(f"{n0} trials, {args.clients} clients every {args.interval:g} s, {loaded['seconds']:.0f} s "
-          f"(load average {load_before[0]:.1f} -> {doc['loadavg_after'][0]:.1f} on {os.cpu_count()} CPUs)")
+          f"(load average {load_before[0]:.1f} -> {doc['loadavg_after'][0]:.1f} on {os.cpu_count()} CPUs; the clients "
+          f"used {loaded['clients_cpu_seconds']:.0f} s of CPU)")
     for e, r in loaded["endpoints"].items():
         p50 = "-" if r["p50_s"] is None else f"{r['p50_s'] * 1000:.0f} ms"
         p95 = "-" if r["p95_s"] is None else f"{r['p95_s'] * 1000:.0f} ms"
