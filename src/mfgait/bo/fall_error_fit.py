@@ -86,9 +86,10 @@ def log_marginal_and_grad_error(gp: FallGP) -> tuple[float, np.ndarray]:
     return gp.log_marginal, laplace_gradient(gp, K, dK)
 
 
-def _spec_at(spec: FallSpec, t: np.ndarray, fit_lengthscales: bool, centre_ls: np.ndarray) -> FallSpec:
-    ls = np.exp(t[1:]) if fit_lengthscales else centre_ls
-    return replace(spec, std_err=float(np.exp(t[0])), lengthscales_err=ls.tolist(), fit=False, fit_err=False)
+def _spec_at(spec: FallSpec, t: np.ndarray) -> FallSpec:
+    """``spec`` with the error latent at ``t = (log std_err, log l_err_1, ...)``, no fits."""
+    return replace(spec, std_err=float(np.exp(t[0])), lengthscales_err=np.exp(t[1:]).tolist(), fit=False,
+                   fit_err=False)
 
 
 def fit_error_latent(data: FallData, spec: FallSpec, lengthscales: np.ndarray, widths: np.ndarray | None = None,
@@ -117,7 +118,7 @@ def fit_error_latent(data: FallData, spec: FallSpec, lengthscales: np.ndarray, w
 
     def negobj(t: np.ndarray) -> tuple[float, np.ndarray]:
         full = np.concatenate([t, np.log(c_ls)]) if not fit_lengthscales else t
-        gp = FallGP(_spec_at(base, full, True, c_ls), ls).fit(data)
+        gp = FallGP(_spec_at(base, full), ls).fit(data)
         state["n"] += 1
         lml, g = log_marginal_and_grad_error(gp)
         g = g[: t.size]
