@@ -15,14 +15,9 @@ The feedback vector follows the thesis's ordering (Sec. 5.1)::
 
     e = (P_pitch, P_roll, I_pitch, I_roll, D_pitch, D_roll)      # E_LABELS
 
-Corrective actions: five actions (:data:`ACTIONS`), each with a lateral output ``u_X`` (driven only by the
-roll terms) and a sagittal output ``u_Y`` (driven only by the pitch terms)::
-
-    u_{A,X} = bias_{A,X} + K[A.X.P] P_roll  + K[A.X.I] I_roll  + K[A.X.D] D_roll
-    u_{A,Y} = bias_{A,Y} + K[A.Y.P] P_pitch + K[A.Y.I] I_pitch + K[A.Y.D] D_pitch
-
-The gains are named ``{Action}{Plane}.{Term}`` (e.g. ``FootAngleY.P``); the gain matrix ``K_a``, its names
-and the actions are :mod:`mfgait.gait.gains` (re-exported here).
+The corrective actions ``u_{A,X}``, ``u_{A,Y}`` of the five actions, the gain matrix ``K_a``, the gain
+names ``{Action}{Plane}.{Term}`` (e.g. ``FootAngleY.P``) and their formulas are :mod:`mfgait.gait.gains`
+(re-exported here).
 
 Naming caveats against the reference code:
 
