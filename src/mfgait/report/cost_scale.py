@@ -49,8 +49,6 @@ def cost_scale(snaps: list[PosteriorSnapshot], n: int = 14) -> tuple[np.ndarray,
     return levels, Normalize(vmin=float(levels[0]), vmax=float(levels[-1])), clipped
 
 
-
-
 def mark_observed(cb, snaps: list[PosteriorSnapshot]) -> None:
     """The observed cost range as two black lines on a colour bar."""
     obs = observed_range(snaps)
