@@ -53,14 +53,12 @@ def recovery_time(t: np.ndarray, dev: np.ndarray, onset: float, *, band: float |
     outside = np.nonzero(a[i0:] > band)[0] + i0
     # candidate starts: the onset, and the sample after every outside sample
     starts = np.concatenate([[i0], outside + 1])
-    # the next outside sample after each start (or none)
+    # the next outside sample at or after each start (or none): outside is increasing, so o >= s always
     nxt = np.concatenate([outside, [len(t)]])
     t_end = t[-1]
     for s, o in zip(starts, nxt, strict=True):
         if s >= len(t):
             break
-        if o < s:
-            continue
         limit = t[o] if o < len(t) else math.inf
         if t[s] + hold <= t_end + 1e-12 and limit > t[s] + hold + 1e-12:
             return float(t[s] - onset)
