@@ -167,10 +167,6 @@ class ModelCache:
             doc, view = self._value
             return {**doc, "updating": True, "updating_to": n}, view
 
-    def get(self, study: Study) -> tuple[dict[str, Any], ModelView | None]:
-        """(the model view document, the study's ModelView or None) for the study's current history."""
-        return self.get_for(history_key(study), lambda: Study.load(study.path))
-
 
 def predict(view: ModelView, study: Study, params: dict[str, float]) -> dict[str, Any]:
     """The posterior (mean, std, cost units) of the real and the simulated cost at ``params`` (already
