@@ -123,7 +123,7 @@ class Models:
                                for dp, c, b in zip(pb.pending[1], cost["median"], believed, strict=True)]
             self.gp = self.spec.build_gp(pb.bounds).fit(Xf, df, zf)
         self.safety: NoSafety = NoSafety()
-        self.budget = None
+        self.budget: BudgetState | None = None  # with a fall budget (ModelOptions.fall_budget a BudgetState)
         self.fall_info: dict[str, Any] = {}
         if pb.falls is not None:
             fspec = opts.fall_model
@@ -132,7 +132,6 @@ class Models:
             fgp = fit_fall_model(pb.falls, ls, fspec, widths)
             probe = pb.falls.probe
             pgp = fit_fall_model(probe, ls, fspec, widths) if probe is not None and len(probe) else None
-            self.budget: BudgetState | None = None
             p_real = opts.p_fall_real
             # the fall budget's even share, below the per-trial cap p_fall_real (a bare number, as the study
             # stores it, is the study's setting: the recommendation and the views need no state)
