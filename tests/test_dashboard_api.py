@@ -340,4 +340,8 @@ def test_non_loopback_bind_needs_a_token(monkeypatch, db):
 
 def test_json_is_plain(client):
     for path in ("/api/study", "/api/trials", "/api/model"):
-        json.loads(client.get(path).text)  # strict JSON (no NaN tokens)
+        json.loads(client.get(path).text, parse_constant=_reject_constant)  # strict JSON (no NaN tokens)
+
+
+def _reject_constant(token: str):
+    raise AssertionError(f"non-standard JSON token {token}")
