@@ -91,24 +91,11 @@ def test_toy_study_spends_its_budget_as_stated_and_shows_it(tmp_path):
     line and the summary show it."""
     import io
 
-    from mfgait.experiment.config import parse_config
-    from mfgait.experiment.learn import learn
     from mfgait.study import Study
+    from toy_fall_study import learn_toy_fall_study
 
-    data = {
-        "experiment": {"name": "toy", "plane": "sagittal", "seed": 1},
-        "parameters": {"FootAngleY.P": [0.0, 4.0], "FootAngleY.D": [0.0, 4.0]},
-        "sim": {"trials": 3, "workers": 1, "runner": "mfgait.experiment.toy:toy_runner",
-                "world": {"fall_norm": 3.2}},
-        "real": {"backend": "proxy", "world": {"fall_norm": 3.0}},
-        "sources": {"sim": 1.0, "real": 3.0},
-        "cost": {"s": 7.5, "gamma": 6.0, "lambda": 0.75, "psi_j": 25.0},
-        "model": {"mu_sim": 30.0, "mu_eps": -10.0, "s_tot": 10.0, "kappa": 0.6},
-        "stop": {"eps_kld": "none", "max_iter": 30, "max_real": 8},
-        "safety": {"fall_budget": 0.2, "fit_fall_error": True},
-    }
     out = io.StringIO()
-    learn(parse_config(data, tmp_path / "toy.toml"), tmp_path / "toy.db", "mfes", out=out)
+    learn_toy_fall_study(tmp_path, max_real=8, safety={"fall_budget": 0.2, "fit_fall_error": True}, out=out)
     text = out.getvalue()
     s = Study.load(tmp_path / "toy.db")
     assert s.options["fall_budget"] == 0.2 and s.options["real_teach"] is True

@@ -233,25 +233,10 @@ def test_toy_study_with_the_fit_never_drops_the_robot(tmp_path):
     """tests/test_experiment_falls.py's fresh toy study (sim falls beyond |theta| > 3.2, the 'robot' beyond 3.0)
     with ``[safety] fit_fall_model = true``: every proposal fitted the classifier, no real query at a predicted
     P(fall) > 0.05 or beyond 3.0, no real fall, no unsafe or negative stored recommendation."""
-    import io
-
-    from mfgait.experiment.config import parse_config
-    from mfgait.experiment.learn import learn
     from mfgait.study import Study
+    from toy_fall_study import learn_toy_fall_study
 
-    data = {
-        "experiment": {"name": "toy", "plane": "sagittal", "seed": 1},
-        "parameters": {"FootAngleY.P": [0.0, 4.0], "FootAngleY.D": [0.0, 4.0]},
-        "sim": {"trials": 3, "workers": 1, "runner": "mfgait.experiment.toy:toy_runner",
-                "world": {"fall_norm": 3.2}},
-        "real": {"backend": "proxy", "world": {"fall_norm": 3.0}},
-        "sources": {"sim": 1.0, "real": 3.0},
-        "cost": {"s": 7.5, "gamma": 6.0, "lambda": 0.75, "psi_j": 25.0},
-        "model": {"mu_sim": 30.0, "mu_eps": -10.0, "s_tot": 10.0, "kappa": 0.6},
-        "stop": {"eps_kld": "none", "max_iter": 30, "max_real": 10},
-        "safety": {"fit_fall_model": True},
-    }
-    summary = learn(parse_config(data, tmp_path / "toy.toml"), tmp_path / "toy.db", "mfes", out=io.StringIO())
+    summary = learn_toy_fall_study(tmp_path, max_real=10, safety={"fit_fall_model": True})
     s = Study.load(tmp_path / "toy.db")
     done = s.complete_trials()
     assert any(t.source == "sim" and t.user_attrs.get("falls") for t in done)
