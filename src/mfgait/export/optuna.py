@@ -162,10 +162,11 @@ def _frozen_trials(optuna: Any, study: Study, source: str) -> list[Any]:
     for t in study.trials:
         if t.source != source:
             continue
-        complete = t.state == TrialState.COMPLETE and fail_as(t) is None
+        failed_as = fail_as(t)
+        complete = t.state == TrialState.COMPLETE and failed_as is None
         try:
             ft = optuna.trial.create_trial(
-                state=states[t.state] if fail_as(t) is None else optuna.trial.TrialState.FAIL,
+                state=states[t.state] if failed_as is None else optuna.trial.TrialState.FAIL,
                 value=t.value if complete else None,
                 params=dict(t.params),
                 distributions=distributions,
@@ -204,7 +205,8 @@ def export_optuna(study: Study, url: str, prefix: str | None = None, replace: bo
     if not isinstance(prefix, str) or not prefix:
         raise ExportError(f"the Optuna study name prefix must be a non-empty string, got {prefix!r}")
     names = {src: f"{prefix}-{src}" for src in study.sources}
-    clash = [n for n in names.values() if n in set(optuna.get_all_study_names(storage))]
+    taken = set(optuna.get_all_study_names(storage))
+    clash = [n for n in names.values() if n in taken]
     if clash and not replace:
         raise ExportError(_taken(optuna, storage, url, clash))
     frozen = {src: _frozen_trials(optuna, study, src) for src in names}
