@@ -11,7 +11,6 @@ from typing import Any
 
 import numpy as np
 
-from mfgait.study.history import declined_at
 from mfgait.study.info_keys import DECLINED
 from mfgait.study.trial import Trial
 
@@ -28,12 +27,14 @@ def near_declined(x: np.ndarray, declined: Sequence[Trial], bounds: np.ndarray) 
     return [t for t in declined if np.max(np.abs(x - np.asarray(t.x, dtype=float)) / width) < DECLINED_RADIUS]
 
 
-def off_declined(study: Any, prop: Any, repropose: Callable[[Any], Any], opts: Any) -> Any:
-    """``prop``, or for an MF-ES real proposal next to a declined trial of ``study`` the proposal
-    ``repropose(options)`` makes with the same options restricted to the simulation (:func:`keep_off`)."""
+def off_declined(study: Any, prop: Any, repropose: Callable[[Any], Any], opts: Any,
+                 declined: Sequence[Trial]) -> Any:
+    """``prop``, or for an MF-ES real proposal next to one of ``declined`` (the declined trials of ``study``,
+    :func:`mfgait.study.history.declined_at`) the proposal ``repropose(options)`` makes with the same options
+    restricted to the simulation (:func:`keep_off`)."""
     if prop.source != "real" or study.method != "mfes" or "sim" not in study.sources:
         return prop
-    return keep_off(prop, declined_at(study.trials), study.bounds,
+    return keep_off(prop, declined, study.bounds,
                     lambda: repropose(dataclasses.replace(opts, sources=("sim",))))
 
 

@@ -393,7 +393,8 @@ class Study:
         number = self._store.next_number()
         done = self.complete_trials()
         d = len(self._params)
-        X, delta, y, falls = self.model_data(done)
+        skipped = history.declined_at(self.trials)  # read once: the model data, the move off them, the record
+        X, delta, y, falls = history.model_data(done, d, self.fall_mode, skipped)
         bounds = self.bounds
         t0 = time.perf_counter()
         pend = self.pending() if fantasize_pending and self.method != "random" else []
@@ -406,11 +407,13 @@ class Study:
         if pend:  # the kriging believer in the proposal's own cost GP (bo.fantasy); fall data unchanged
             extra["pending"] = (np.array([t.x for t in pend], dtype=float).reshape(-1, d),
                                 np.array([t.delta for t in pend], dtype=int))
-        prop = propose(self.method, bounds, dict(self.sources), self.model_for_fit(), X, delta, y,
-                       np.random.default_rng([self.seed, number]), opts, **extra)
-        prop = declined.off_declined(self, prop, lambda o: propose(  # off the trials the operator declined
-            self.method, bounds, dict(self.sources), self.model_for_fit(), X, delta, y, np.random.default_rng(
-                [self.seed, number]), o, **extra), opts)
+        spec = self.model_for_fit()
+
+        def run(o: MethodOptions) -> Any:
+            return propose(self.method, bounds, dict(self.sources), spec, X, delta, y,
+                           np.random.default_rng([self.seed, number]), o, **extra)
+
+        prop = declined.off_declined(self, run(opts), run, opts, skipped)  # off the trials the operator declined
         fantasized = [{"number": t.number, **f}
                       for t, f in zip(pend, prop.info.pop(info_keys.FANTASIZED, []), strict=True)]
         t_prop = time.perf_counter() - t0
@@ -450,7 +453,7 @@ class Study:
             "seconds_propose": t_prop,
             "seconds_recommend": t_rec,
         })
-        info.update(declined.described(history.declined_at(self.trials), self.fall_mode, prop.info))
+        info.update(declined.described(skipped, self.fall_mode, prop.info))
         if fantasized or only_sources is not None:
             info[info_keys.FANTASIZED] = fantasized
             info[info_keys.ONLY_SOURCES] = None if only_sources is None else list(only_sources)
