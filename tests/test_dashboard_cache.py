@@ -7,6 +7,7 @@ import os
 import subprocess
 import sys
 import threading
+import time
 
 import pytest
 
@@ -96,11 +97,19 @@ def test_a_write_is_seen_at_the_next_request(db):
         assert c.get("/api/model").json()["n_history"] == 7
 
 
+def _settled_model(c):
+    """The /api/model answer once it is no longer updating (or the last one after 10 s of polling)."""
+    for _ in range(200):
+        m = c.get("/api/model").json()
+        if not m.get("updating"):
+            break
+        time.sleep(0.05)
+    return m
+
+
 def test_a_slow_model_is_built_off_the_request_path(db, monkeypatch):
     """A new history's model is built once in the background; meanwhile /api/model answers at once (before the
     first build: kind none with the reason; later: the previous history's, marked updating)."""
-    import time
-
     from mfgait.dashboard import model
 
     gate = threading.Event()
@@ -120,11 +129,7 @@ def test_a_slow_model_is_built_off_the_request_path(db, monkeypatch):
         assert all(m["kind"] == "none" and m["updating"] and "being computed" in m["reason"] for m in first)
         assert c.get("/api/study").json()["n_trials"] == 6  # the other endpoints do not wait for it
         gate.set()
-        for _ in range(200):
-            m = c.get("/api/model").json()
-            if not m.get("updating"):
-                break
-            time.sleep(0.05)
+        m = _settled_model(c)
         assert m["kind"] == "grid" and m["n_history"] == 6 and builds["n"] == 1
         gate.clear()
         with Study.load(db) as s:
@@ -132,9 +137,5 @@ def test_a_slow_model_is_built_off_the_request_path(db, monkeypatch):
         m = c.get("/api/model").json()
         assert m["updating"] and m["updating_to"] == 7 and m["n_history"] == 6 and m["kind"] == "grid"
         gate.set()
-        for _ in range(200):
-            m = c.get("/api/model").json()
-            if not m.get("updating"):
-                break
-            time.sleep(0.05)
+        m = _settled_model(c)
         assert m["n_history"] == 7 and builds["n"] == 2
