@@ -112,8 +112,7 @@ class SimBatch:
 
     def disturbance(self, seed: int) -> dict | None:
         """The ``[protocol]`` disturbance of the trial with this seed (None: flat)."""
-        p = self.trial_protocol
-        return None if p is None or not p.active else p.draw(seed)
+        return None if self.trial_protocol is None else self.trial_protocol.draw(seed)  # draw: None if inactive
 
     def run(self, gains: dict[str, float], seeds: list[int], probe_seeds: list[int] = ()) -> list[TrialOutcome]:
         """Run one trial per seed with ``gains``, then one robustness probe per ``probe_seeds`` (all at once,
