@@ -206,10 +206,10 @@ def _real_at_default(cfg: ExperimentConfig, real: RealBackend, cal: Calibration,
         attempts += 1
         if attempts > 3 * c.real_evals:
             raise ConfigError(f"calibration: too many skipped real trials ({attempts - 1}); giving up")
+        seed = trial_seed(cfg.seed, CALIBRATE_STREAM, 1000 + k)
         req = RealRequest(
             number=1000 + k, params=dict(default), gains=gains, plane=cfg.plane,
-            seed=trial_seed(cfg.seed, CALIBRATE_STREAM, 1000 + k), protocol=_protocol(cfg),
-            disturbance=cfg.protocol.draw(trial_seed(cfg.seed, CALIBRATE_STREAM, 1000 + k)),
+            seed=seed, protocol=_protocol(cfg), disturbance=cfg.protocol.draw(seed),
             predicted_sim=(float(np.mean(cal.sim)), float(np.std(cal.sim))) if cal.sim else None,
             penalty=costing.penalty(cfg, default), n_real_done=len(cal.real), max_real=c.real_evals,
             title=f"calibration: real experiment {len(cal.real) + 1} of {c.real_evals} at the default gains",
