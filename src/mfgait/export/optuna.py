@@ -51,7 +51,7 @@ from typing import Any
 
 from mfgait.errors import MfgaitError
 from mfgait.study import Study, Trial, TrialState
-from mfgait.study.study import fall_outcome
+from mfgait.study.history import has_cost
 
 
 class ExportError(MfgaitError):
@@ -91,10 +91,7 @@ def fail_as(trial: Trial) -> str | None:
     if trial.state == TrialState.COMPLETE:
         if trial.source == "real" and trial.fell:
             return "fell"
-        out = fall_outcome(trial)
-        if out is not None and out[0] >= out[1]:  # every run fell: the value is J_max, not a cost
-            return "fell"
-        return None
+        return None if has_cost(trial) else "fell"  # every run fell: the value is J_max, not a cost
     if trial.state in (TrialState.EXCLUDED, TrialState.ABANDONED):
         return trial.state
     return None
