@@ -96,3 +96,12 @@ def maximize(
         if v > v_best:
             x_best, v_best = x, v
     return x_best, v_best, {"n_candidates": int(candidates.shape[0]), "n_local": len(starts), "batched_calls": calls}
+
+
+def nearest_distance(P: np.ndarray, Xr: np.ndarray, width: np.ndarray) -> np.ndarray:
+    """Distance in box widths (each coordinate divided by ``width``) from each row of ``P`` to the nearest row of
+    ``Xr``; inf when ``Xr`` is empty."""
+    P = np.atleast_2d(P)
+    if len(Xr) == 0:
+        return np.full(P.shape[0], np.inf)
+    return np.sqrt((((P[:, None, :] - Xr[None, :, :]) / width) ** 2).sum(-1)).min(1)

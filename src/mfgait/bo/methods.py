@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from mfgait.bo import cost_transform, fall_budget, info_keys
-from mfgait.bo.acq_opt import maximize, sobol_points
+from mfgait.bo.acq_opt import maximize, nearest_distance, sobol_points
 from mfgait.bo.choices import SOURCE_RULES, SOURCES
 from mfgait.bo.entropy_search import EntropySearch, incumbent_value, log_expected_improvement
 from mfgait.bo.fall_budget import BudgetState
@@ -186,14 +186,6 @@ def _candidates(bounds: np.ndarray, n: int, rng: np.random.Generator, extra: lis
         if E.size:
             parts.append(np.clip(E, lo, hi))
     return np.vstack(parts)
-
-
-def _nearest(P: np.ndarray, Xr: np.ndarray, width: np.ndarray) -> np.ndarray:
-    """Distance in box widths from each row of ``P`` to the nearest row of ``Xr`` (inf when ``Xr`` is empty)."""
-    P = np.atleast_2d(P)
-    if len(Xr) == 0:
-        return np.full(P.shape[0], np.inf)
-    return np.sqrt((((P[:, None, :] - Xr[None, :, :]) / width) ** 2).sum(-1)).min(1)
 
 
 def _float(v: float | None) -> float | None:
@@ -363,7 +355,7 @@ class ModelMethod(Method):
                    "argmax of dH_real over the real-allowed set (more informative than the source rule's x_t)")
         F = pb.falls
         Xr = F.X[F.delta == 1] if F is not None else pb.X[pb.delta == 1]
-        d_near = float(_nearest(x, Xr, width)[0])
+        d_near = float(nearest_distance(x, Xr, width)[0])
         rec: dict[str, Any] = {"dH_real": gains[j], "nearest_real": None if not np.isfinite(d_near) else d_near}
         if d_near < REPEAT_RADIUS and F is not None:
             exp = self._expander(pb, models, es, cand, Xr, width)
@@ -372,7 +364,7 @@ class ModelMethod(Method):
                 why = (f"expander: a real trial within {REPEAT_RADIUS:g} box widths of an earlier one would repeat "
                        f"it; if the robot walks here, {grown} of {cand.shape[0]} candidates join the real-allowed "
                        "set")
-                rec.update(dH_real=g, expander_grows=grown, nearest_real=float(_nearest(x, Xr, width)[0]))
+                rec.update(dH_real=g, expander_grows=grown, nearest_real=float(nearest_distance(x, Xr, width)[0]))
             else:
                 why = (f"repeat (within {d_near:.3f} box widths of a real trial): the most informative real trial; "
                        "no real trial elsewhere would grow the real-allowed set")
@@ -387,7 +379,7 @@ class ModelMethod(Method):
         fgp: FallGP = safety.fall_gp
         F = pb.falls
         now = safety.real_allowed(cand)
-        far = _nearest(cand, Xr, width) >= REPEAT_RADIUS
+        far = nearest_distance(cand, Xr, width) >= REPEAT_RADIUS
         idx = np.flatnonzero(now & far)
         if idx.size == 0:
             return None

@@ -390,9 +390,7 @@ class Study:
         return self._ask_proposal(fantasize_pending, only_sources)
 
     def _ask_proposal(self, fantasize_pending: bool = False, only_sources: tuple[str, ...] | None = None) -> Trial:
-        number = self._store.next_number()
-        done = self.complete_trials()
-        d = len(self._params)
+        number, done, d = self._store.next_number(), self.complete_trials(), len(self._params)
         skipped = history.declined_at(self.trials)  # read once: the model data, the move off them, the record
         X, delta, y, falls = history.model_data(done, d, self.fall_mode, skipped)
         bounds = self.bounds
@@ -408,11 +406,9 @@ class Study:
             extra["pending"] = (np.array([t.x for t in pend], dtype=float).reshape(-1, d),
                                 np.array([t.delta for t in pend], dtype=int))
         spec = self.model_for_fit()
-
         def run(o: MethodOptions) -> Any:
             return propose(self.method, bounds, dict(self.sources), spec, X, delta, y,
                            np.random.default_rng([self.seed, number]), o, **extra)
-
         prop = declined.off_declined(self, run(opts), run, opts, skipped)  # off the trials the operator declined
         fantasized = [{"number": t.number, **f}
                       for t, f in zip(pend, prop.info.pop(info_keys.FANTASIZED, []), strict=True)]
