@@ -5,15 +5,18 @@ alternating between the trees in one session, so both see the same machine load.
     python benchmarks/speed_ab.py --tree old=/tmp/speed-old --tree new=. --rounds 3 --repeats 5 \\
         --json benchmarks/out/speed_ab.json
 
-Each round runs, for each tree in turn (in its own ``nice -n 10`` Python process with that tree's ``src`` on the
-path), the rows of its ``mfgait.bench.speed`` at 4-D, n = 150 and 1000: ``time_ask`` (fixed model,
-``fit=False``), ``time_ask_fit`` (the default fitted model, no fall data) and ``time_ask_fit(falls=True)``
-(fitted, ``falls = "constraint"``, log-cost GP), with the options of ``mfgait bench --speed``
-(``n_representers`` 50). The functions are the same in both trees, so the rows time the same studies. The
-table gives per tree and row the median of all timed asks over the rounds, the median of the proposal part
-(``info["seconds_propose"]``), and the ratio of the medians (first tree / second); the load average is read
-before and after each round. Timings, not numbers of the optimizer: the proposals themselves are compared by
-``tests/test_ask_reuses_models.py``.
+Each round runs, for each tree in turn (in its own ``nice -n 10`` Python process with that tree's ``src`` on
+the path), the rows of its ``mfgait.bench.speed`` at 4-D, n = 150 and 1000: ``time_ask`` (fixed model,
+``fit=False``), ``time_ask_fit`` (the default fitted model, no fall data), ``time_ask_fit(falls=True)``
+(fitted, ``falls = "constraint"``, log-cost GP, ``bo``'s fall defaults) and ``learn`` (that, plus ``mfgait
+learn``'s default safety options, :data:`mfgait.bench.speed.LEARN_OPTIONS` of the tree this script runs from:
+the fall budget, its teaching rule and the fitted fall error latent; passed as options, so a tree whose speed
+module predates the setup times the same study, if its ``bo`` knows the options), with the options of ``mfgait
+bench --speed`` (``n_representers`` 50). The functions are the same in both trees, so the rows time the same
+studies. The table gives per tree and row the median of all timed asks over the rounds, the median of the
+proposal part (``info["seconds_propose"]``), and the ratio of the medians (first tree / second); the load
+average is read before and after each round. Timings, not numbers of the optimizer: the proposals themselves
+are compared by ``tests/test_ask_reuses_models.py``.
 """
 
 from __future__ import annotations
@@ -27,17 +30,21 @@ from pathlib import Path
 
 import numpy as np
 
-ROWS = [("fixed", 150), ("fixed", 1000), ("fitted", 150), ("fitted", 1000), ("falls", 150), ("falls", 1000)]
+ROWS = [("fixed", 150), ("fixed", 1000), ("fitted", 150), ("fitted", 1000), ("falls", 150), ("falls", 1000),
+        ("learn", 150), ("learn", 1000)]
+KINDS = ("fixed", "fitted", "falls", "learn")
 
 _CHILD = r"""
 import json, sys
 from mfgait.bench.speed import time_ask, time_ask_fit
 kind, n, repeats = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
 opts = {"n_representers": 50}
+if kind == "learn":
+    opts.update(json.loads(sys.argv[4]))
 if kind == "fixed":
     r = time_ask(4, n, "mfes", repeats, opts)
 else:
-    r = time_ask_fit(4, n, "mfes", repeats, opts, falls=(kind == "falls"))
+    r = time_ask_fit(4, n, "mfes", repeats, opts, falls=(kind in ("falls", "learn")))
 print(json.dumps({"ask": r["ask_seconds"], "propose": r.get("median_propose_seconds")}))
 """
 
@@ -47,9 +54,17 @@ def _commit(tree: Path) -> str:
     return out.stdout.strip() or "?"
 
 
+def _learn_options() -> dict:
+    """``mfgait learn``'s safety options from this script's own tree (the same for both trees)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+    from mfgait.bench.speed import LEARN_OPTIONS
+
+    return dict(LEARN_OPTIONS)
+
+
 def _run(tree: Path, kind: str, n: int, repeats: int) -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree / "src"))
-    cmd = ["nice", "-n", "10", sys.executable, "-c", _CHILD, kind, str(n), str(repeats)]
+    cmd = ["nice", "-n", "10", sys.executable, "-c", _CHILD, kind, str(n), str(repeats), json.dumps(_learn_options())]
     out = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=tree, check=False)
     if out.returncode != 0:
         raise SystemExit(f"{tree}: {kind} n={n} failed:\n{out.stderr}")
@@ -63,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--repeats", type=int, default=5, help="asks timed per row and run (default 5)")
     ap.add_argument("--rows", default=",".join(f"{k}:{n}" for k, n in ROWS),
-                    help="kind:n pairs, kind in fixed, fitted, falls (default: all six)")
+                    help="kind:n pairs, kind in fixed, fitted, falls, learn (default: all eight)")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
     trees = []
@@ -71,6 +86,9 @@ def main(argv: list[str] | None = None) -> int:
         name, _, path = t.partition("=")
         trees.append((name, Path(path).resolve()))
     rows = [(k, int(n)) for k, n in (r.split(":") for r in args.rows.split(","))]
+    bad = [k for k, _ in rows if k not in KINDS]
+    if bad:
+        ap.error(f"--rows: unknown kind {bad[0]!r}; choose from {', '.join(KINDS)}")
     data: dict = {name: {f"{k}:{n}": {"ask": [], "propose": []} for k, n in rows} for name, _ in trees}
     loads = []
     for rnd in range(args.rounds):

@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -146,8 +147,32 @@ def test_speed_timer_with_falls_times_the_fall_model_too():
     v, a = _fall_outcome(np.array([0.1, 0.1]), "sim")
     assert v > 0 and a == {"falls": 0, "n_runs": 3}
     row = time_ask_fit(2, 20, repeats=1, falls=True)
-    assert row["falls"] is True and row["median_ask_seconds"] > 0
-    assert "  2    20     yes" in format_speed_fit([row])
+    assert row["falls"] is True and row["setup"] == "falls" and row["median_ask_seconds"] > 0
+    assert "  2    20   falls" in format_speed_fit([row])
+
+
+def test_speed_learn_setup_runs_what_learn_runs_by_default(tmp_path):
+    """The "learn" row's options are those `mfgait learn` adds to a default config with falls as a
+    constraint (the fall budget, its teaching rule, the fitted fall error latent), and its asks use them."""
+    from mfgait.bench.speed import LEARN_OPTIONS, fitted_study, setup_options, time_ask_fit
+    from mfgait.experiment.config.document import load_config
+    from mfgait.experiment.config.safety import SafetyConfig
+    from mfgait.experiment.study_setup import study_options
+
+    cfg = load_config(Path(__file__).resolve().parents[1] / "examples" / "gait4d.toml", use_calibration=False)
+    assert cfg.safety == SafetyConfig() and cfg.cost.falls == "constraint"  # the defaults, as a user gets them
+    learn = study_options(cfg, "mfes")
+    assert {k: learn[k] for k in LEARN_OPTIONS} == LEARN_OPTIONS
+    assert setup_options("learn")["transform"] == learn["transform"] == "log"
+    with pytest.raises(ValueError, match="unknown speed setup"):
+        setup_options("fast")
+    opts = setup_options("learn", {"n_representers": 10, "n_candidates": 64, "n_local": 1})
+    st, tell = fitted_study(tmp_path / "s.db", 2, 20, "mfes", opts, falls=True)
+    t = st.ask()
+    assert "error_fit" in t.info["fall_model"] and "fall_budget" in t.info
+    st.close()
+    row = time_ask_fit(2, 20, repeats=1, setup="learn", options={"n_representers": 10, "n_candidates": 64})
+    assert row["setup"] == "learn" and row["falls"] is True
 
 
 def test_speed_bench_sizes_restrict_every_row(tmp_path):
@@ -158,7 +183,8 @@ def test_speed_bench_sizes_restrict_every_row(tmp_path):
     assert r.returncode == 0, r.stderr
     res = json.loads(out.read_text())
     assert [(row["d"], row["n"]) for row in res["results"]] == [(2, 12)]
-    assert [(row["d"], row["n"], row["falls"]) for row in res["fit"]] == [(2, 12, False), (2, 12, True)]
+    assert [(row["d"], row["n"], row["setup"]) for row in res["fit"]] == [(2, 12, "plain"), (2, 12, "falls"),
+                                                                          (2, 12, "learn")]
     bad = subprocess.run([sys.executable, "-m", "mfgait.cli", "bench", "--speed", "--sizes", "4x150"],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "D:N pairs" in bad.stderr and "Traceback" not in bad.stderr

@@ -15,6 +15,11 @@ ask, the median seconds of the hyperparameter fit alone (timed separately, just 
 history and warm start) and its share of the proposal, ``info["timing"]["fit"]`` (fit plus GP conditioning), and, since
 above ``REFIT_ALWAYS_UNTIL`` observations the cadence reuses the fit between refits, the seconds of one
 warm refit as the cadence does it (fitted on n / (1 + REFIT_GROWTH) points, refitted on n).
+
+Three setups of the fitted rows (``setup``): ``"plain"`` (no fall data), ``"falls"`` (fall data and
+``bo``'s option defaults for the fall constraint: the fall classifier with fixed hyperparameters) and
+``"learn"`` (what ``mfgait learn`` runs by default with falls as a constraint: also :data:`LEARN_OPTIONS`,
+the fall budget with its teaching rule for real queries and the fitted error latent of the fall classifier).
 """
 
 from __future__ import annotations
@@ -73,6 +78,14 @@ def time_ask(d: int, n: int, method: str = "mfes", repeats: int = 3, options: di
     }
 
 
+#: the options ``mfgait learn`` adds to a study with falls as a constraint by default
+#: (``mfgait.experiment.study_setup.study_options`` with the default ``[safety]``: ``fall_budget = 0.5``,
+#: ``fit_fall_error = true``); tests/test_bench_runner.py checks them against it (bench may not import
+#: the experiment layer)
+LEARN_OPTIONS: dict[str, Any] = {"fall_model": {"fit_err": True}, "fall_budget": 0.5, "real_teach": True}
+SETUPS = ("plain", "falls", "learn")
+
+
 def _fall_outcome(x: np.ndarray, source: str) -> tuple[float, dict]:
     """The speed study with falls (``time_ask_fit(falls=True)``): a positive cost exp(f) and a fall region
     x0 > 0.8 (real: a fall; sim: all 3 runs fall), as learn stores them (``fell`` / ``falls`` of ``n_runs``)."""
@@ -108,19 +121,32 @@ def fitted_study(path: Path, d: int, n: int, method: str, options: dict, seed: i
     return study, tell
 
 
+def setup_options(setup: str, options: dict | None = None) -> dict:
+    """The study options of the fitted row ``setup`` (module docstring) on top of ``options``."""
+    if setup not in SETUPS:
+        raise ValueError(f"unknown speed setup {setup!r}; choose one of {', '.join(SETUPS)}")
+    opts = dict(options or {})
+    if setup != "plain":
+        opts.update(falls="constraint", transform="log")
+    if setup == "learn":
+        opts.update(LEARN_OPTIONS)
+    return opts
+
+
 def time_ask_fit(d: int, n: int, method: str = "mfes", repeats: int = 5, options: dict | None = None,
-                 seed: int = 0, workdir: Path | None = None, falls: bool = False) -> dict:
+                 seed: int = 0, workdir: Path | None = None, falls: bool = False, setup: str | None = None) -> dict:
     """Median seconds per ask() with the default fitted model (module docstring), n observations, d dims.
 
-    ``falls``: the study learns as an experiment config does by default (``falls = "constraint"``, the
-    log-cost GP): every ask also fits the fall classifier, about a fifth of the trials being falls."""
+    ``setup`` (default ``"falls"`` if ``falls`` else ``"plain"``): with ``"falls"`` the study has fall data and
+    falls as a constraint with the log-cost GP, so every ask also fits the fall classifier (about a fifth of
+    the trials being falls); ``"learn"`` adds :data:`LEARN_OPTIONS` (``mfgait learn``'s defaults)."""
     from dataclasses import replace
 
     from mfgait.bo import cost_transform, hyperfit
 
-    opts = dict(options or {})
-    if falls:
-        opts.update(falls="constraint", transform="log")
+    setup = setup or ("falls" if falls else "plain")
+    opts = setup_options(setup, options)
+    falls = setup != "plain"
     with tempfile.TemporaryDirectory(prefix="mfgait-speed-", dir=workdir) as tmp:
         study, tell = fitted_study(Path(tmp) / "speed-fit.db", d, n, method, opts, seed, falls)
         total, prop, fit, share, hyper = [], [], [], [], []
@@ -153,7 +179,7 @@ def time_ask_fit(d: int, n: int, method: str = "mfes", repeats: int = 5, options
         hyperfit.fit_map(replace(ModelSpec(), fit_start=old.to_dict()), bounds, Xh, dh, zh)
         refit = time.perf_counter() - t0
     return {
-        "d": d, "n": n, "method": method, "repeats": repeats, "model": "fit", "falls": bool(falls),
+        "d": d, "n": n, "method": method, "repeats": repeats, "model": "fit", "falls": bool(falls), "setup": setup,
         "median_ask_seconds": float(np.median(total)), "ask_seconds": total,
         "median_propose_seconds": float(np.median(prop)),
         "median_fit_seconds": float(np.median(fit)), "fit_seconds": fit, "median_fit_share": float(np.median(share)),
@@ -175,15 +201,16 @@ def _one_blas_thread():
 
 def run_speed_fit(settings: Sequence[tuple[int, int]] = ((4, 150), (4, 1000)), method: str = "mfes",
                   repeats: int = 5, options: dict | None = None, progress: TextIO | None = sys.stderr,
-                  falls: Sequence[bool] = (False, True)) -> list[dict]:
-    """:func:`time_ask_fit` for each (d, n), without and with fall data (the fall model in every ask)."""
+                  setups: Sequence[str] = SETUPS) -> list[dict]:
+    """:func:`time_ask_fit` for each (d, n) and setup (module docstring): no fall data, fall data with
+    ``bo``'s defaults, and ``mfgait learn``'s defaults (the fall budget and the fitted error latent)."""
     rows = []
-    for with_falls in falls:
+    for setup in setups:
         for d, n in settings:
-            row = time_ask_fit(d, n, method, repeats, options, falls=with_falls)
+            row = time_ask_fit(d, n, method, repeats, options, setup=setup)
             rows.append(row)
             if progress is not None:
-                print(f"  speed {method} with fit{' and falls' if with_falls else ''} d={d} n={n}: "
+                print(f"  speed {method} with fit, setup {setup}, d={d} n={n}: "
                       f"{row['median_ask_seconds']:.3f} s per ask, fit {row['median_fit_seconds']:.3f} s",
                       file=progress, flush=True)
     return rows
@@ -192,14 +219,15 @@ def run_speed_fit(settings: Sequence[tuple[int, int]] = ((4, 150), (4, 1000)), m
 def format_speed_fit(rows: list[dict]) -> str:
     lines = ["  with the MAP fit (default model), warm-started asks (hyperfit: the hyperparameter fit alone;"
              " fit+GP: propose's timing['fit'], with the GP's conditioning;"
-             " falls: the study has fall data, so every ask also fits the fall classifier):",
-             "  d     n   falls   median ask [s]   propose [s]   hyperfit [s]   share   fit+GP [s]   refit every ask"
+             " setup plain: no fall data; falls: fall data, so every ask also fits the fall classifier;"
+             " learn: mfgait learn's defaults, also the fall budget and the fitted fall error latent):",
+             "  d     n   setup   median ask [s]   propose [s]   hyperfit [s]   share   fit+GP [s]   refit every ask"
              "   one warm refit [s]",
              "  -   ---   -----   --------------   -----------   ------------   -----   ----------   ---------------"
              "   ------------------"]
     for r in rows:
         every = "yes" if r["refit_every_proposal"] else "no (cadence)"
-        fl = "yes" if r.get("falls") else "no"
+        fl = r.get("setup") or ("falls" if r.get("falls") else "plain")
         lines.append(f"  {r['d']}  {r['n']:4d}   {fl:>5}   {r['median_ask_seconds']:14.3f}"
                      f"   {r['median_propose_seconds']:11.3f}"
                      f"   {r['median_hyperfit_seconds']:12.3f}   {100 * r['median_hyperfit_share']:4.1f}%"
