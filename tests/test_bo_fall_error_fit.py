@@ -208,3 +208,59 @@ def test_propose_with_the_option_stores_the_error_fit_and_uses_its_classifier():
     assert fit["n_real"] == 10 and fit["std_err"] > 0.5
     ref = FallGP(FallSpec(std_err=fit["std_err"], lengthscales_err=fit["lengthscales_err"]), np.array([0.3, 0.3]))
     assert p.info["p_fall"] == pytest.approx(float(ref.fit(falls).p_fall(p.x[None], 1.0)[0]), rel=1e-9)
+
+
+# --- how an evaluation is computed: the cached-parts objective against the plain classifier ----------------------
+
+@pytest.mark.parametrize("link,kernel", [("probit", "se"), ("probit", "rq"), ("logit", "se"),
+                                         ("probit", "matern52")])
+def test_the_fit_objective_equals_the_classifier_s_log_marginal_and_gradient(link, kernel):
+    """The objective the fit evaluates (sim covariance built once, the error kernel on the real-real block,
+    the gradient from the real columns, Newton started at the previous mode) gives the log marginal and the
+    gradient of a :class:`FallGP` fitted from the prior mean, at successive points, with real rows interleaved
+    among the simulated ones."""
+    from mfgait.bo.fall_error_fit import _Objective, _spec_at
+
+    rng = np.random.default_rng(11)
+    m = 70
+    X = rng.random((m, 2)) * [2.0, 1.0]
+    delta = (rng.random(m) < 0.4).astype(int)
+    n = np.where(delta == 1, 1, 3)
+    p = ndtr(np.where(delta == 1, 3.0 * (X[:, 0] - 1.2), -1.0))
+    data = FallData(X, delta, rng.binomial(n, p), n)
+    ls = np.array([0.5, 0.4])
+    spec = FallSpec(link=link, kernel=kernel, lengthscales=ls.tolist())
+    obj = _Objective(data, spec, ls)
+    for t in ([0.8, 0.6, 0.3], [1.5, 0.2, 0.9], [0.3, 1.2, 0.5]):
+        t = np.log(t)
+        val, g = obj(t)
+        ref = FallGP(_spec_at(spec, t), ls).fit(data)
+        v0, g0 = log_marginal_and_grad_error(ref)
+        assert val == pytest.approx(v0, rel=1e-9, abs=1e-9)
+        np.testing.assert_allclose(g, g0, rtol=1e-7, atol=1e-9)
+
+
+def test_the_fit_reaches_the_optimum_of_the_plain_objective():
+    """L-BFGS-B on the classifier's own log marginal (every evaluation a fresh FallGP) ends where the fit does."""
+    from scipy.optimize import minimize
+
+    from mfgait.bo.fall_error_fit import PRIOR_STD, _spec_at
+
+    data = _sim_walks_robot_falls_on_the_right()
+    ls, widths = np.array([0.15]), np.array([1.0])
+    fit = fit_error_latent(data, FallSpec(), ls, widths)
+    base = FallSpec(lengthscales=ls.tolist())
+    centre = np.log([0.5, 0.15])
+
+    def negobj(t):
+        v, g = log_marginal_and_grad_error(FallGP(_spec_at(base, t), ls).fit(data))
+        z = (t - centre) / PRIOR_STD
+        return -(v - 0.5 * z @ z), -(g - z / PRIOR_STD)
+
+    lo = [np.log(0.5) - SPAN, np.log(0.15) - SPAN]
+    hi = [np.log(0.5) + SPAN, np.log(min(0.15 * np.exp(SPAN), 2.0))]
+    res = minimize(negobj, centre, jac=True, method="L-BFGS-B", bounds=list(zip(lo, hi, strict=True)),
+                   options={"maxiter": 100, "ftol": 1e-10, "gtol": 1e-6})
+    assert fit.std_err == pytest.approx(np.exp(res.x[0]), rel=1e-4)
+    np.testing.assert_allclose(fit.lengthscales_err, np.exp(res.x[1:]), rtol=1e-4)
+    assert fit.objective == pytest.approx(-res.fun, abs=1e-8)

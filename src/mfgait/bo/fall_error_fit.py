@@ -28,8 +28,17 @@ Gradient: :func:`mfgait.bo.fall_fit.laplace_gradient` (R&W Alg. 5.1) with ``dK /
 and ``dK / d log l_j = D o (F_err o (x_j - x'_j)^2 / l_j^2)``, ``D = delta delta'`` and ``F_err`` the error
 kernel's :meth:`lengthscale_factor`; checked against central finite differences in
 tests/test_bo_fall_error_fit.py, and the fitted amplitude against the exact (quadrature) marginal
-likelihood of draws with a known amplitude. L-BFGS-B (scipy) from the centre; the Newton mode of each
-evaluation starts at the prior mean, so the fit is a function of the data (the study's views reproduce it).
+likelihood of draws with a known amplitude. L-BFGS-B (scipy) from the centre; the Newton mode of the first
+evaluation starts at the prior mean and every later one at the previous evaluation's mode, so the fit is a
+function of the data (the study's views reproduce it).
+
+How an evaluation is computed (:class:`_Objective`; the same values as :func:`log_marginal_and_grad_error`
+on a :class:`FallGP`, checked in tests/test_bo_fall_error_fit.py): the error latent enters the covariance
+only between real points, so the sim latent's covariance of the data is built once per fit, and each
+evaluation adds the error kernel on the real-real block only (from the real points' coordinate differences,
+also computed once). The gradient needs, of ``R = W^1/2 B^-1 W^1/2``, only its real-real block (a triangular
+solve with the real columns, not the full inverse), and its implicit part ``s2^T (C_j a - K R C_j a)`` is
+``(s2 - R K s2)_r . (C_j a)_r`` with one solve for all hyperparameters.
 """
 
 from __future__ import annotations
@@ -37,9 +46,10 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy.linalg import cho_solve, solve_triangular
 from scipy.optimize import minimize
 
-from mfgait.bo.fall_fit import laplace_gradient, prior_bounds
+from mfgait.bo.fall_fit import laplace_gradient, prior_bounds, third_derivative
 from mfgait.bo.fall_model import FallData, FallGP, FallSpec
 
 PRIOR_STD = 1.0  # log units, for the amplitude and the lengthscales
@@ -86,6 +96,56 @@ def log_marginal_and_grad_error(gp: FallGP) -> tuple[float, np.ndarray]:
     return gp.log_marginal, laplace_gradient(gp, K, dK)
 
 
+class _Objective:
+    """The Laplace log marginal of a :class:`FallGP` with ``spec`` on ``data`` and its gradient in
+    ``t = (log std_err, log l_err_1, ...)``, with the parts that do not depend on ``t`` computed once (module
+    docstring). Each call starts Newton at the previous call's mode."""
+
+    def __init__(self, data: FallData, spec: FallSpec, lengthscales: np.ndarray) -> None:
+        self.data = data
+        self.gp = FallGP(spec, lengthscales)
+        X = data.X.reshape(-1, self.gp.dim)
+        self.r = np.flatnonzero(data.delta == 1)
+        ks = self.gp.kernel.kernel_sim
+        self.K_sim = ks(X, X)
+        Xr = X[self.r]
+        self.diff2 = (Xr[:, None, :] - Xr[None, :, :]) ** 2  # (n_r, n_r, d), unscaled
+        self.a: np.ndarray | None = None
+
+    def __call__(self, t: np.ndarray) -> tuple[float, np.ndarray]:
+        gp, r = self.gp, self.r
+        ke = gp.kernel.kernel_err
+        ke.std, ke.lengthscales = float(np.exp(t[0])), np.exp(t[1:])
+        r2 = self.diff2 @ (1.0 / ke.lengthscales**2)
+        K_err = ke.variance * ke.profile(r2)
+        K = self.K_sim.copy()
+        K[np.ix_(r, r)] += K_err
+        gp.fit_covariance(self.data, K, self.a)
+        self.a = gp.grad  # at the mode, K^-1 (f - m) = grad log p
+        F = ke.lengthscale_factor(K_err, r2)
+        dK = [2.0 * K_err] + [F * (self.diff2[:, :, j] / ke.lengthscales[j] ** 2) for j in range(gp.dim)]
+        return gp.log_marginal, self._gradient(K, dK)
+
+    def _gradient(self, K: np.ndarray, dK_rr: list[np.ndarray]) -> np.ndarray:
+        """:func:`mfgait.bo.fall_fit.laplace_gradient` for matrices ``dK`` that vanish outside the real-real
+        block (``dK_rr``: that block)."""
+        gp, r = self.gp, self.r
+        sW, L, a = gp.sW, gp.L, gp.grad
+        C = solve_triangular(L, sW[:, None] * K, lower=True, check_finite=False)
+        s2 = 0.5 * (np.diag(K) - np.einsum("ij,ij->j", C, C)) * third_derivative(gp)
+        E = np.zeros((K.shape[0], r.size))
+        E[r, np.arange(r.size)] = sW[r]
+        Z = solve_triangular(L, E, lower=True, check_finite=False)  # L^-1 W^1/2 E_r
+        R_rr = Z.T @ Z  # W_r^1/2 (B^-1)_rr W_r^1/2, since B^-1 = L^-T L^-1
+        q = (s2 - sW * cho_solve((L, True), sW * (K @ s2), check_finite=False))[r]  # (s2 - R K s2)_r
+        a_r = a[r]
+        g = []
+        for Cj in dK_rr:
+            b = Cj @ a_r
+            g.append(0.5 * a_r @ b - 0.5 * np.sum(R_rr * Cj) + q @ b)
+        return np.array(g, dtype=float)
+
+
 def _spec_at(spec: FallSpec, t: np.ndarray) -> FallSpec:
     """``spec`` with the error latent at ``t = (log std_err, log l_err_1, ...)``, no fits."""
     return replace(spec, std_err=float(np.exp(t[0])), lengthscales_err=np.exp(t[1:]).tolist(), fit=False,
@@ -115,12 +175,12 @@ def fit_error_latent(data: FallData, spec: FallSpec, lengthscales: np.ndarray, w
     if n_real == 0:
         return ErrorFit(s0, c_ls.copy(), s0, c_ls.copy(), 0.0, 0.0, 0, 0, True)
     state = {"n": 0}
+    objective = _Objective(data, _spec_at(base, np.concatenate([[np.log(s0)], np.log(c_ls)])), ls)
 
     def negobj(t: np.ndarray) -> tuple[float, np.ndarray]:
         full = np.concatenate([t, np.log(c_ls)]) if not fit_lengthscales else t
-        gp = FallGP(_spec_at(base, full), ls).fit(data)
         state["n"] += 1
-        lml, g = log_marginal_and_grad_error(gp)
+        lml, g = objective(full)
         g = g[: t.size]
         if prior_std is not None:
             z = (t - centre) / prior_std

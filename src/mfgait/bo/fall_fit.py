@@ -16,7 +16,7 @@ with ``R = W^1/2 B^-1 W^1/2`` and ``C_j = dK/d log l_j``, plus the implicit part
 ``s2^T (C_j grad - K R C_j grad)`` with ``s2 = d log q / d f_hat = -1/2 diag((K^-1 + W)^-1) dW/df``. Since
 ``W = -d2 log p``, that is ``+1/2 diag(...) d^3 log p`` (``d(-1/2 log|B|)/df_i``); the sign is the one
 that matches central finite differences and scikit-learn's gradient (tests/test_bo_fall_fit.py). The binomial
-counts keep the likelihood factorized, so ``d^3 log p`` is diagonal (formulas in :func:`_third_derivative`).
+counts keep the likelihood factorized, so ``d^3 log p`` is diagonal (formulas in :func:`third_derivative`).
 
 L-BFGS-B (scipy) with that gradient, from the centre, with each evaluation's Newton mode started at the
 prior mean: warm-starting Newton from the previous evaluation's mode needs ``K^-1 (f - m)`` (a least-squares
@@ -76,7 +76,7 @@ def prior_bounds(centre: np.ndarray, widths: np.ndarray | None) -> tuple[np.ndar
     return c * np.exp(-SPAN), hi
 
 
-def _third_derivative(gp: FallGP) -> np.ndarray:
+def third_derivative(gp: FallGP) -> np.ndarray:
     """``d^3 log p(y | f) / df^3`` at the mode, per observation (binomial counts k of n).
 
     Probit: with ``r(z) = phi(z) / Phi(z)``, ``d^3 log Phi(z) / dz^3 = t(z) = r (z + r)(z + 2 r) - r``, and
@@ -101,7 +101,7 @@ def laplace_gradient(gp: FallGP, K: np.ndarray, dK: Iterable[np.ndarray]) -> np.
     # dW/df = -d3 log p
     R = sW[:, None] * cho_solve((L, True), np.diag(sW))
     C = solve_triangular(L, sW[:, None] * K, lower=True)
-    s2 = 0.5 * (np.diag(K) - np.einsum("ij,ij->j", C, C)) * _third_derivative(gp)
+    s2 = 0.5 * (np.diag(K) - np.einsum("ij,ij->j", C, C)) * third_derivative(gp)
     g = []
     for Cj in dK:
         s1 = 0.5 * a @ Cj @ a - 0.5 * np.sum(R * Cj)

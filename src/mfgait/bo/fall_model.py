@@ -156,19 +156,10 @@ class FallGP:
     # ------------------------------------------------------------------ fit
     def fit(self, data: FallData, f0: np.ndarray | None = None) -> FallGP:
         """Posterior mode by Newton's method (R&W Alg. 3.1, binomial counts, prior mean, step halving)."""
-        self.X, self.delta = data.X.reshape(-1, self.dim), data.delta.astype(float)
-        self.k, self.n = data.k, data.n
-        m = self.X.shape[0]
-        self.iterations = 0
-        self.converged = True
-        if m == 0:
-            self.f = np.zeros(0)
-            self.grad = np.zeros(0)
-            self.sW = np.zeros(0)
-            self.L = np.zeros((0, 0))
-            self.log_marginal = 0.0
+        if self._set_data(data):
             return self
         K = self.kernel(self.X, self.delta, self.X, self.delta)
+        m = self.X.shape[0]
         mu = self.prior_mean(self.delta)
         f = mu.copy() if f0 is None else np.asarray(f0, dtype=float).reshape(-1).copy()
         # psi(f) = log p(y|f) - 1/2 (f - m)^T K^-1 (f - m), tracked through a = K^-1 (f - m)
@@ -179,6 +170,37 @@ class FallGP:
                 f = mu + K @ a
             except np.linalg.LinAlgError:
                 f, a = mu.copy(), np.zeros(m)
+        return self._newton(K, mu, f, a)
+
+    def fit_covariance(self, data: FallData, K: np.ndarray, a0: np.ndarray | None = None) -> FallGP:
+        """:meth:`fit` with the prior covariance ``K`` of the data given (the caller's, e.g. a hyperparameter
+        fit that builds it from cached parts) and Newton started at ``f = m + K a0`` (``a0``: ``K^-1 (f - m)``
+        of a start, e.g. the previous mode's ``grad``; default 0, the prior mean). Newton's mode is unique, so
+        the start changes the result only within the convergence tolerance."""
+        if self._set_data(data):
+            return self
+        mu = self.prior_mean(self.delta)
+        a = np.zeros(self.X.shape[0]) if a0 is None else np.asarray(a0, dtype=float).reshape(-1).copy()
+        return self._newton(K, mu, mu + K @ a if a0 is not None else mu.copy(), a)
+
+    def _set_data(self, data: FallData) -> bool:
+        """Store ``data``; True (and the empty fit) when there is none."""
+        self.X, self.delta = data.X.reshape(-1, self.dim), data.delta.astype(float)
+        self.k, self.n = data.k, data.n
+        self.iterations = 0
+        self.converged = True
+        if self.X.shape[0]:
+            return False
+        self.f = np.zeros(0)
+        self.grad = np.zeros(0)
+        self.sW = np.zeros(0)
+        self.L = np.zeros((0, 0))
+        self.log_marginal = 0.0
+        return True
+
+    def _newton(self, K: np.ndarray, mu: np.ndarray, f: np.ndarray, a: np.ndarray) -> FallGP:
+        """R&W Alg. 3.1 from ``f = mu + K a`` (step halving on the concave objective), then the Laplace log
+        marginal (R&W 3.32)."""
         ll, grad, W = self._loglik(f)
         psi = ll - 0.5 * a @ (f - mu)
         self.converged = False
