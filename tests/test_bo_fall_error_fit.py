@@ -264,3 +264,37 @@ def test_the_fit_reaches_the_optimum_of_the_plain_objective():
     assert fit.std_err == pytest.approx(np.exp(res.x[0]), rel=1e-4)
     np.testing.assert_allclose(fit.lengthscales_err, np.exp(res.x[1:]), rtol=1e-4)
     assert fit.objective == pytest.approx(-res.fun, abs=1e-8)
+
+
+# --- when it is refitted: on the outcomes up to the newest real one, once per distinct input -------------------
+
+def test_the_error_latent_is_fitted_on_the_outcomes_up_to_the_newest_real_one(monkeypatch):
+    """Simulation outcomes after the newest real one leave the error fit as it was (it is fitted on the rows up
+    to that real one, and computed once for the next proposals), while the classifier itself is conditioned
+    on all of them; a new real outcome refits it."""
+    import mfgait.bo.fall_fitting as ff
+    from mfgait.bo.fall_fitting import error_fit_data
+
+    data = _sim_walks_robot_falls_on_the_right()
+    ls, widths = np.array([0.15]), np.array([1.0])
+    more = FallData(np.vstack([data.X, [[0.85], [0.9]]]), np.r_[data.delta, 0, 0], np.r_[data.k, 3, 3],
+                    np.r_[data.n, 3, 3])  # the simulation now falls at 0.85-0.9 too
+    assert len(error_fit_data(more)) == len(data) and error_fit_data(data) is data
+    calls = []
+    real_fit = ff.fit_error_latent
+    monkeypatch.setattr(ff, "fit_error_latent", lambda *a, **k: calls.append(1) or real_fit(*a, **k))
+    ff._error_fits.clear()
+    first = fit_fall_model(data, ls, FallSpec(fit_err=True), widths)
+    later = fit_fall_model(more, ls, FallSpec(fit_err=True), widths)
+    assert len(calls) == 1  # the same fit: computed once
+    assert later.error_fit.std_err == first.error_fit.std_err and later.error_fit.n_fitted == len(data)
+    assert later.error_fit.info()["n_fitted"] == len(data)
+    x = np.array([[0.9]])
+    assert later.p_fall(x, 0.0)[0] > first.p_fall(x, 0.0)[0] + 0.15  # conditioned on the new simulations
+    cold = fit_fall_model(more, ls, FallSpec(fit_err=True), widths)  # the same result from a cold cache ...
+    ff._error_fits.clear()
+    np.testing.assert_array_equal(fit_fall_model(more, ls, FallSpec(fit_err=True), widths).p_fall(x), cold.p_fall(x))
+    assert len(calls) == 2
+    real = FallData(np.vstack([more.X, [[0.3]]]), np.r_[more.delta, 1], np.r_[more.k, 0], np.r_[more.n, 1])
+    again = fit_fall_model(real, ls, FallSpec(fit_err=True), widths)  # ... and a new real outcome refits
+    assert len(calls) == 3 and again.error_fit.n_fitted == len(real) and again.error_fit.n_real == 15

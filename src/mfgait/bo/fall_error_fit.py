@@ -60,7 +60,7 @@ SPAN = 2.0  # amplitude bounds s_0 e^-SPAN .. s_0 e^SPAN (log units)
 class ErrorFit:
     """Result of :func:`fit_error_latent`: the fitted amplitude and lengthscales of the error latent, the
     prior's centre, the objective (log marginal + log prior) at the optimum and at the centre, the number of
-    real outcomes, and the optimizer's report."""
+    real outcomes, the optimizer's report, and the number of fall outcomes the fit saw (``n_fitted``)."""
 
     std_err: float
     lengthscales_err: np.ndarray
@@ -71,12 +71,13 @@ class ErrorFit:
     n_real: int
     evaluations: int
     success: bool
+    n_fitted: int | None = None
 
     def info(self) -> dict:
         return {"std_err": self.std_err, "lengthscales_err": self.lengthscales_err.tolist(),
                 "centre_std_err": self.centre_std_err, "objective": self.objective,
                 "objective_centre": self.objective_centre, "n_real": self.n_real,
-                "evaluations": self.evaluations, "success": self.success}
+                "evaluations": self.evaluations, "success": self.success, "n_fitted": self.n_fitted}
 
 
 def log_marginal_and_grad_error(gp: FallGP) -> tuple[float, np.ndarray]:
@@ -173,7 +174,7 @@ def fit_error_latent(data: FallData, spec: FallSpec, lengthscales: np.ndarray, w
         centre, lo, hi = centre[:1], lo[:1], hi[:1]
     base = replace(spec, lengthscales=ls.tolist())
     if n_real == 0:
-        return ErrorFit(s0, c_ls.copy(), s0, c_ls.copy(), 0.0, 0.0, 0, 0, True)
+        return ErrorFit(s0, c_ls.copy(), s0, c_ls.copy(), 0.0, 0.0, 0, 0, True, len(data))
     state = {"n": 0}
     objective = _Objective(data, _spec_at(base, np.concatenate([[np.log(s0)], np.log(c_ls)])), ls)
 
@@ -193,4 +194,5 @@ def fit_error_latent(data: FallData, spec: FallSpec, lengthscales: np.ndarray, w
                    options={"maxiter": 100, "ftol": 1e-10, "gtol": 1e-6})
     t, val = (res.x, -float(res.fun)) if -float(res.fun) >= f_centre else (centre, f_centre)
     l_err = np.exp(t[1:]) if fit_lengthscales else c_ls.copy()
-    return ErrorFit(float(np.exp(t[0])), l_err, s0, c_ls.copy(), val, f_centre, n_real, state["n"], bool(res.success))
+    return ErrorFit(float(np.exp(t[0])), l_err, s0, c_ls.copy(), val, f_centre, n_real, state["n"], bool(res.success),
+                    len(data))
