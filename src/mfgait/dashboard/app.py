@@ -123,9 +123,9 @@ class TokenMiddleware:
 class Dashboard:
     """The state shared by the endpoints: the study path, the model cache and the video jobs."""
 
-    def __init__(self, study_path: Path, model_wait: float = 5.0) -> None:
+    def __init__(self, study_path: Path, model_wait: float = 5.0, learner_grace: float = 0.0) -> None:
         self.path = Path(study_path)
-        self.models = ModelCache(model_wait)
+        self.models = ModelCache(model_wait, learner_grace)
         self.videos = VideoJobs()
         self.docs = DocumentCache(StudyVersion(self.path), self.study)
         self._model_bytes: tuple[dict, bytes] | None = None
@@ -360,7 +360,8 @@ PAGE_TOKEN_META = '<meta name="mfgait-token" content="">'
 
 
 def create_app(study_path: str | Path, token: str | None = None, host: str = "127.0.0.1",
-               page_token: str | None = None, allow_hosts: tuple[str, ...] = (), model_wait: float = 5.0) -> Any:
+               page_token: str | None = None, allow_hosts: tuple[str, ...] = (), model_wait: float = 5.0,
+               learner_grace: float = 0.0) -> Any:
     """The dashboard of the study at ``study_path`` served on the address ``host`` (an ASGI app).
 
     With ``token``, every request needs it (:class:`TokenMiddleware`). Every request passes
@@ -368,8 +369,9 @@ def create_app(study_path: str | Path, token: str | None = None, host: str = "12
     (default: a new random one) is the token state-changing requests carry, embedded in the served page.
     The returned app's ``page_token`` attribute holds it. ``model_wait``: how long a request for the model
     waits for a new history's build (:class:`mfgait.dashboard.model.ModelCache`) before it gets the previous
-    one, marked ``updating``."""
-    dash = Dashboard(Path(study_path), model_wait)
+    one, marked ``updating``; ``learner_grace``: how long a new history's build first waits for a running
+    learner's proposal from it (0: no learner attached)."""
+    dash = Dashboard(Path(study_path), model_wait, learner_grace)
     page_token = page_token or secrets.token_urlsafe(24)
     page = (STATIC / "index.html").read_text(encoding="utf-8")
     if PAGE_TOKEN_META not in page:

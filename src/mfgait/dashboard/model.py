@@ -6,8 +6,15 @@ The models are the optimizer's own: :meth:`mfgait.study.Study.model_after` (``No
 trials), i.e. :class:`mfgait.bo.methods.Models` with the hyperparameters of the proposal made from this
 history (else the newest stored fit, as :meth:`Study.recommend` uses), the study's cost transform and, in
 ``constraint`` mode, without the trials whose runs all fell (their cost is unknown) and with the fall
-classifier. The recommendation is ``Study.recommend()``. Both are computed once per history (the cache key
-is the number of complete trials and the last one's number), since a page polls every second or two.
+classifier. The recommendation is the one the proposal made from this history stored (``info
+["recommendation"]``), else ``Study.recommend()``. Both are computed once per history (the cache key is the
+number of complete trials and the last one's number), since a page polls every second or two.
+
+A dashboard that serves a running learner (``mfgait learn --dashboard``) first waits a while for the
+learner's proposal from a new history (:class:`ModelCache` ``learner_grace``): that proposal's stored fits
+and recommendation make the view one conditioning of each model, where computing them again (the fall
+model's error-latent fit and the recommendation's search: about 12 s at 1000 trials) would take the CPU the
+learner needs for that same proposal.
 """
 
 from __future__ import annotations
@@ -15,14 +22,15 @@ from __future__ import annotations
 import contextlib
 import os
 import threading
+import time
 from typing import Any
 
 import numpy as np
 
 from mfgait.bo.cost_transform import BAND_LEVEL, band_of_moments
 from mfgait.jsonsafe import to_jsonable
-from mfgait.study import Study
-from mfgait.study.model_view import ModelView
+from mfgait.study import Study, info_keys
+from mfgait.study.model_view import ModelView, proposal_now
 
 GRID = 41  # points per axis of the 2-D posterior (41 x 41 = 1681 predictions: a few ms)
 SLICE = 81  # points of a 1-D slice
@@ -51,7 +59,9 @@ def model_view(study: Study) -> tuple[dict[str, Any], ModelView | None]:
         return to_jsonable(out), None
     try:
         view = study.model_after(None)
-        rec = study.recommend()
+        rec = _stored_recommendation(study, view)
+        if rec is None:
+            rec = study.recommend()
     except (ValueError, np.linalg.LinAlgError) as exc:
         out.update(kind="none", reason=f"the model cannot be built: {exc}")
         return to_jsonable(out), None
@@ -102,6 +112,14 @@ def model_view(study: Study) -> tuple[dict[str, Any], ModelView | None]:
     return to_jsonable(out), view
 
 
+def _stored_recommendation(study: Study, view: ModelView) -> dict | None:
+    """The recommendation the proposal behind ``view`` stored from this history, if it stored one."""
+    if view.hyperparameters != "proposal" or view.number is None:
+        return None
+    rec = study.trial(view.number).info.get(info_keys.RECOMMENDATION)
+    return rec if isinstance(rec, dict) else None
+
+
 def _level_lines(gx: np.ndarray, gy: np.ndarray, Z: np.ndarray, level: float) -> list[list[list[float]]]:
     """The polylines ``[[x, y], ...]`` of ``Z = level`` on the grid (``Z[i, j]`` at ``(gx[j], gy[i])``), by
     contourpy (matplotlib's contouring)."""
@@ -128,8 +146,9 @@ class ModelCache:
     ``wait`` seconds: then it gets the previous history's view, marked ``updating`` (or, before the first
     one, ``kind`` ``none`` with the reason), and the page asks again at its next poll."""
 
-    def __init__(self, wait: float = 5.0) -> None:
+    def __init__(self, wait: float = 5.0, learner_grace: float = 0.0) -> None:
         self.wait = float(wait)
+        self.learner_grace = float(learner_grace)
         self._lock = threading.Lock()
         self._key: tuple | None = None
         self._value: tuple[dict, ModelView | None] | None = None
@@ -140,6 +159,8 @@ class ModelCache:
         with contextlib.suppress(OSError, AttributeError):
             os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
         try:
+            if self.learner_grace > 0:
+                self._await_proposal(key, open_study)
             with open_study() as s:
                 value = model_view(s)
         except Exception as exc:  # noqa: BLE001 - shown to the page as the reason
@@ -147,6 +168,20 @@ class ModelCache:
         with self._done:
             self._key, self._value, self._building = key, value, None
             self._done.notify_all()
+
+    def _await_proposal(self, key: tuple, open_study: Any, poll: float = 0.25) -> None:
+        """Wait at most ``learner_grace`` seconds until the learner has stored its proposal from the history
+        ``key`` (or the history has moved on): reading the trials is cheap, computing their fits is not."""
+        deadline = time.monotonic() + self.learner_grace
+        with open_study() as s:
+            seen = None
+            while time.monotonic() < deadline:
+                version = s.data_version()  # a PRAGMA: the trials are read again only after a commit
+                if version != seen:
+                    seen = version
+                    if proposal_now(s.trials) is not None or history_key(s) != key:
+                        return
+                time.sleep(poll)
 
     def get_for(self, key: tuple, open_study: Any) -> tuple[dict[str, Any], ModelView | None]:
         """(document, view) for the history ``key`` (:func:`history_key`); ``open_study()`` opens the study for

@@ -26,6 +26,9 @@ from pathlib import Path
 from mfgait.errors import ConfigError
 
 NICENESS = 19
+#: how long the child's model view of a new history first waits for the learner's proposal from it (seconds):
+#: well above a proposal's time on a 1000-trial study (about 6 s on a 2-core machine)
+LEARNER_GRACE = 60.0
 
 
 class DashboardProcess:
@@ -43,7 +46,7 @@ class DashboardProcess:
         from mfgait import interrupts
 
         cmd = [sys.executable, "-m", "mfgait.dashboard.process", str(self.study_path), "--host", self.host,
-               "--port", str(self.port)]
+               "--port", str(self.port), "--learner-grace", str(LEARNER_GRACE)]
         for h in self.allow_hosts:
             cmd += ["--allow-host", h]
         env = dict(os.environ)
@@ -135,6 +138,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--host", required=True)
     p.add_argument("--port", type=int, required=True)
     p.add_argument("--allow-host", action="append", default=[])
+    p.add_argument("--learner-grace", type=float, default=0.0)
     args = p.parse_args(argv)
     _lower_priority()
     stopping = {"now": False}
@@ -148,7 +152,8 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         token = resolve_token(args.host, None)
-        server = BackgroundServer(args.study, args.host, args.port, token, tuple(args.allow_host))
+        server = BackgroundServer(args.study, args.host, args.port, token, tuple(args.allow_host),
+                                  learner_grace=args.learner_grace)
         url = server.start()
     except ConfigError as e:
         sys.stdout.write(json.dumps({"error": str(e)}) + "\n")

@@ -59,13 +59,13 @@ def new_page_token() -> str:
 
 
 def _config(study_path: Path, host: str, port: int, token: str | None, page_token: str | None = None,
-            allow_hosts: tuple[str, ...] = ()) -> Any:
+            allow_hosts: tuple[str, ...] = (), learner_grace: float = 0.0) -> Any:
     import uvicorn
 
     from mfgait.dashboard.app import create_app
 
     app = create_app(study_path, token, host=host, page_token=page_token or new_page_token(),
-                     allow_hosts=tuple(allow_hosts))
+                     allow_hosts=tuple(allow_hosts), learner_grace=learner_grace)
     return uvicorn.Config(app, host=host, port=port, log_level="warning", access_log=False, lifespan="on")
 
 
@@ -89,12 +89,13 @@ class BackgroundServer:
     """uvicorn in a daemon thread; ``start()`` waits until it listens and returns the URL, ``stop()`` ends it."""
 
     def __init__(self, study_path: Path, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT,
-                 token: str | None = None, allow_hosts: tuple[str, ...] = ()) -> None:
+                 token: str | None = None, allow_hosts: tuple[str, ...] = (), learner_grace: float = 0.0) -> None:
         import uvicorn
 
         self.host, self.token = host, token
         self.page_token = new_page_token()
-        self.server = uvicorn.Server(_config(study_path, host, port, token, self.page_token, allow_hosts))
+        self.server = uvicorn.Server(_config(study_path, host, port, token, self.page_token, allow_hosts,
+                                             learner_grace))
         self.thread = threading.Thread(target=self.server.run, name="mfgait-dashboard", daemon=True)
         self.port = port
         self.study_path = Path(study_path)

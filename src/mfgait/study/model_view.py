@@ -21,16 +21,23 @@ of the cost transform and, in ``constraint`` mode, the fall classifier. Their hy
   study's present): the newest ``fitted_spec`` stored before it, as :meth:`Study.recommend` does;
 - ``"fit"``: a fitted model with no stored fit yet: the MAP fit of :class:`Models` on the history;
 - ``"fixed"``: the study's fixed model (``fit = false``), mapped to GP units by :class:`Models`.
+
+The fall classifier's fitted hyperparameters (its lengthscale fit and its error latent's amplitude and
+lengthscales, :mod:`mfgait.bo.fall_fitting`) are taken the same way: those stored with the proposal
+(``info["fall_model"]``) whose ``fitted_spec`` the view uses, by :func:`fall_spec_of`; a view fits them itself
+only when no proposal stored them. So a view costs one conditioning of each model, not a type-II fit (a
+dashboard of a 1000-trial study would otherwise refit the error latent at every new trial, about 5 s).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from mfgait.bo import FallData, ModelSpec
 from mfgait.bo.cost_transform import band as cost_band
+from mfgait.bo.fall_spec import FallSpec
 from mfgait.bo.methods import Models, Problem
 from mfgait.bo.options import ModelOptions
 from mfgait.study import info_keys
@@ -147,25 +154,51 @@ def _started(t: Trial) -> str:
     return t.datetime_start or t.datetime_created or ""
 
 
-def _newest_fit_before(trials: list[Trial], moment: str) -> dict | None:
+def _newest_before(trials: list[Trial], moment: str, key: str) -> Trial | None:
+    """The newest trial asked before ``moment`` that stored a dict under ``info[key]``."""
     for t in sorted(trials, key=lambda t: t.number, reverse=True):
-        if _started(t) < moment and isinstance(t.info.get(info_keys.FITTED_SPEC), dict):
-            return dict(t.info[info_keys.FITTED_SPEC])
+        if _started(t) < moment and isinstance(t.info.get(key), dict):
+            return t
     return None
 
 
-def _view(setup: ModelSetup, done: list[Trial], fitted: dict | None, how: str, number: int | None,
-          declined: list[Trial] = ()) -> ModelView:
+def _newest_fit_before(trials: list[Trial], moment: str) -> tuple[Trial | None, Trial | None]:
+    """The newest trials asked before ``moment`` that stored a ``fitted_spec`` and a fall model's info."""
+    return _newest_before(trials, moment, info_keys.FITTED_SPEC), _newest_before(trials, moment, info_keys.FALL_MODEL)
+
+
+def fall_spec_of(spec: FallSpec, fall_info: object) -> FallSpec:
+    """``spec`` with the fits a proposal stored in its ``info["fall_model"]`` (``fall_info``) in place of fitting
+    them again: the lengthscale fit's ``lengthscales`` (with ``spec.fit``) and the error latent's ``std_err`` and
+    ``lengthscales_err`` (with ``spec.fit_err``). A fit the proposal did not store stays switched on."""
+    if not isinstance(fall_info, dict):
+        return spec
+    fit, err = fall_info.get("fit"), fall_info.get("error_fit")
+    if spec.fit and spec.lengthscales is None and isinstance(fit, dict) and fit.get("lengthscales") is not None:
+        spec = replace(spec, lengthscales=[float(v) for v in fit["lengthscales"]], fit=False)
+    if spec.fit_err and isinstance(err, dict) and err.get("std_err") is not None:
+        spec = replace(spec, std_err=float(err["std_err"]),
+                       lengthscales_err=[float(v) for v in err["lengthscales_err"]], fit_err=False)
+    return spec
+
+
+def _view(setup: ModelSetup, done: list[Trial], fitted: tuple[Trial | None, Trial | None], how: str,
+          number: int | None, declined: list[Trial] = ()) -> ModelView:
+    """``fitted``: the trials whose stored cost-model fit and fall-model fits the view uses (None: none)."""
     X, delta, y, falls = model_data(done, setup.d, setup.fall_mode, declined)
     spec = setup.model
     gp_spec = None
-    if fitted is not None:
-        gp_spec = ModelSpec.from_dict(fitted)
+    opts = setup.options
+    cost_fit, fall_fit = fitted
+    if cost_fit is not None and isinstance(cost_fit.info.get(info_keys.FITTED_SPEC), dict):
+        gp_spec = ModelSpec.from_dict(dict(cost_fit.info[info_keys.FITTED_SPEC]))
     elif not spec.fit:
         how = "fixed"
     else:
         how = "fit"
-    opts = setup.options
+    if fall_fit is not None:
+        fall = fall_spec_of(opts.fall_model, fall_fit.info.get(info_keys.FALL_MODEL))
+        opts = opts if fall is opts.fall_model else replace(opts, fall_model=fall)
     pb = Problem(setup.bounds, dict(setup.sources), spec, X, delta, y, np.random.default_rng(0), falls, gp_spec)
     fallen = [] if falls is None else sorted(t.number for t in done if not has_cost(t))
     return ModelView(Models(pb, opts), setup.bounds, opts, X, delta, y, falls, [t.number for t in done], how, number,
@@ -183,9 +216,9 @@ def at_trial(trials: list[Trial], number: int, setup: ModelSetup) -> ModelView:
     done = _complete_at(trials, moment, inclusive=False)
     skipped = declined_at(trials, moment)
     if t.origin == "proposed" and isinstance(t.info.get(info_keys.FITTED_SPEC), dict):
-        return _view(setup, done, dict(t.info[info_keys.FITTED_SPEC]), "proposal", number, skipped)
+        return _view(setup, done, (t, t), "proposal", number, skipped)
     if t.origin == "proposed" and not setup.model.fit:
-        return _view(setup, done, None, "fixed", number, skipped)
+        return _view(setup, done, (None, t), "fixed", number, skipped)
     fitted = _newest_fit_before(trials, moment)
     return _view(setup, done, fitted, "previous proposal", None, skipped)
 
@@ -210,9 +243,7 @@ def after(trials: list[Trial], n_complete: int | None, setup: ModelSetup) -> Mod
         later = [t.datetime_complete for t in finished if t.datetime_complete > moment]
         nxt = later[0] if later else _END
     if n_complete is None:
-        asked = [t for t in trials if t.origin == "proposed" and t.state in TrialState.OPEN]
-        asked = [t for t in asked if {x.number for x in _complete_at(trials, _started(t), False)}
-                 == {x.number for x in done}]
+        asked = _asked_on(trials, done)
     else:
         asked = [t for t in trials if t.origin == "proposed" and moment < _started(t) < nxt]
     for t in sorted(asked, key=lambda t: t.number):
@@ -220,3 +251,17 @@ def after(trials: list[Trial], n_complete: int | None, setup: ModelSetup) -> Mod
             return at_trial(trials, t.number, setup)
     skipped = declined_at(trials, None if moment == _END else (moment + "\uffff" if moment else ""))  # inclusive
     return _view(setup, done, _newest_fit_before(trials, moment), "previous proposal", None, skipped)
+
+
+def _asked_on(trials: list[Trial], done: list[Trial]) -> list[Trial]:
+    """The open proposed trials asked when exactly ``done`` were complete."""
+    numbers = {x.number for x in done}
+    return [t for t in trials if t.origin == "proposed" and t.state in TrialState.OPEN
+            and {x.number for x in _complete_at(trials, _started(t), False)} == numbers]
+
+
+def proposal_now(trials: list[Trial]) -> Trial | None:
+    """The first open trial the optimizer proposed from the study's present history (all complete trials), or
+    None when no proposal was made from it yet."""
+    done = [t for t in trials if t.state == TrialState.COMPLETE]
+    return min(_asked_on(trials, done), key=lambda t: t.number, default=None)
