@@ -298,3 +298,39 @@ def test_the_error_latent_is_fitted_on_the_outcomes_up_to_the_newest_real_one(mo
     real = FallData(np.vstack([more.X, [[0.3]]]), np.r_[more.delta, 1], np.r_[more.k, 0], np.r_[more.n, 1])
     again = fit_fall_model(real, ls, FallSpec(fit_err=True), widths)  # ... and a new real outcome refits
     assert len(calls) == 3 and again.error_fit.n_fitted == len(real) and again.error_fit.n_real == 15
+
+
+def test_beyond_the_always_refit_size_the_error_fit_is_redone_on_the_cost_model_s_cadence_and_at_every_fall():
+    from mfgait.bo.fall_fitting import error_fit_rows
+    from mfgait.bo.hyperfit import REFIT_ALWAYS_UNTIL, REFIT_GROWTH
+
+    def rows(real_at, fell_at=()):
+        m = max(real_at) + 5
+        delta = np.zeros(m, dtype=int)
+        delta[list(real_at)] = 1
+        k = np.zeros(m)
+        k[list(fell_at)] = 1
+        return error_fit_rows(FallData(np.zeros((m, 1)), delta, k, np.where(delta == 1, 1, 3)))
+
+    first = REFIT_ALWAYS_UNTIL + 20
+    grown = int(np.ceil((1 + REFIT_GROWTH) * (first + 1)))
+    assert rows([10, 20]) == 21  # small: every real outcome refits
+    assert rows([10, first, first + 5]) == first + 1  # the first real outcome beyond refits (grown from 11) ...
+    assert rows([10, first, first + 5, first + 8]) == first + 1  # ... then a fall-free one waits for growth
+    assert rows([10, first, first + 5], fell_at=[first + 5]) == first + 6  # a real fall always refits
+    assert rows([10, first, grown - 1]) == grown  # grown by REFIT_GROWTH: refit
+    assert rows([10, first, grown - 2]) == first + 1
+    assert error_fit_rows(FallData(np.zeros((4, 1)), np.zeros(4), np.zeros(4), np.full(4, 3))) == 4
+
+
+def test_the_classifier_started_at_the_fit_s_mode_is_the_cold_one():
+    data = _sim_walks_robot_falls_on_the_right()
+    more = FallData(np.vstack([data.X, [[0.85], [0.9]]]), np.r_[data.delta, 0, 0], np.r_[data.k, 3, 3],
+                    np.r_[data.n, 3, 3])
+    gp = fit_fall_model(more, np.array([0.15]), FallSpec(fit_err=True), widths=np.array([1.0]))
+    assert gp.error_fit.mode is not None and gp.error_fit.mode.shape == (len(data),)
+    cold = FallGP(gp.spec, np.array([0.15])).fit(more)
+    P = np.linspace(0, 1, 21)[:, None]
+    np.testing.assert_allclose(gp.p_fall(P, 1.0), cold.p_fall(P, 1.0), rtol=1e-8, atol=1e-12)
+    assert gp.log_marginal == pytest.approx(cold.log_marginal, rel=1e-10)
+    assert gp.iterations < cold.iterations

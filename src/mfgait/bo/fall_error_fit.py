@@ -60,7 +60,9 @@ SPAN = 2.0  # amplitude bounds s_0 e^-SPAN .. s_0 e^SPAN (log units)
 class ErrorFit:
     """Result of :func:`fit_error_latent`: the fitted amplitude and lengthscales of the error latent, the
     prior's centre, the objective (log marginal + log prior) at the optimum and at the centre, the number of
-    real outcomes, the optimizer's report, and the number of fall outcomes the fit saw (``n_fitted``)."""
+    real outcomes, the optimizer's report, the number of fall outcomes the fit saw (``n_fitted``), and the
+    Newton mode of its last evaluation (``mode``: ``K^-1 (f - m)`` on those outcomes; a start for the
+    classifier at the fitted values, not part of :meth:`info`)."""
 
     std_err: float
     lengthscales_err: np.ndarray
@@ -72,6 +74,7 @@ class ErrorFit:
     evaluations: int
     success: bool
     n_fitted: int | None = None
+    mode: np.ndarray | None = None
 
     def info(self) -> dict:
         return {"std_err": self.std_err, "lengthscales_err": self.lengthscales_err.tolist(),
@@ -195,4 +198,4 @@ def fit_error_latent(data: FallData, spec: FallSpec, lengthscales: np.ndarray, w
     t, val = (res.x, -float(res.fun)) if -float(res.fun) >= f_centre else (centre, f_centre)
     l_err = np.exp(t[1:]) if fit_lengthscales else c_ls.copy()
     return ErrorFit(float(np.exp(t[0])), l_err, s0, c_ls.copy(), val, f_centre, n_real, state["n"], bool(res.success),
-                    len(data))
+                    len(data), None if objective.a is None else objective.a.copy())

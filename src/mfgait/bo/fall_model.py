@@ -154,11 +154,16 @@ class FallGP:
         return ll, grad, np.maximum(W, 0.0)
 
     # ------------------------------------------------------------------ fit
-    def fit(self, data: FallData, f0: np.ndarray | None = None) -> FallGP:
-        """Posterior mode by Newton's method (R&W Alg. 3.1, binomial counts, prior mean, step halving)."""
+    def fit(self, data: FallData, f0: np.ndarray | None = None, a0: np.ndarray | None = None) -> FallGP:
+        """Posterior mode by Newton's method (R&W Alg. 3.1, binomial counts, prior mean, step halving).
+
+        Newton starts at the prior mean, or at ``f0`` (solved for ``K^-1 (f0 - m)``), or at ``m + K a0``
+        (:meth:`fit_covariance`)."""
         if self._set_data(data):
             return self
         K = self.kernel(self.X, self.delta, self.X, self.delta)
+        if a0 is not None:
+            return self.fit_covariance(data, K, a0)
         m = self.X.shape[0]
         mu = self.prior_mean(self.delta)
         f = mu.copy() if f0 is None else np.asarray(f0, dtype=float).reshape(-1).copy()
