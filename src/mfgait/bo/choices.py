@@ -12,6 +12,10 @@ METHODS = ("mfes", "es", "ei", "random")
 SOURCES = ("sim", "real")
 #: stationary kernels of :mod:`mfgait.bo.kernels` (RQ 4.15, SE 4.14, Matern-5/2)
 KERNELS = ("rq", "se", "matern52")
+#: how the fitted model relates the simulation to the real cost: always the shared latent of (4.20) (the thesis,
+#: the default), or a fitted weight rho and the independent model chosen by held-out prediction of the real
+#: observations (:mod:`mfgait.bo.sim_coupling`)
+COUPLINGS = ("shared", "fitted")
 #: cost transforms of :mod:`mfgait.bo.cost_transform` (the thesis's GP of J, or a GP of log J)
 TRANSFORMS = ("identity", "log")
 #: MF-ES source rules (:class:`mfgait.bo.methods.MultiFidelityES`)

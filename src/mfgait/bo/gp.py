@@ -53,8 +53,9 @@ class MultiFidelityGP:
     ----------
     kernel_sim, kernel_err: stationary kernels (SE or RQ) of the sim part and of the error part.
     Class attribute ``noise_floor_rel``: minimum Gram-diagonal noise relative to the mean prior variance.
-    mean_sim, mean_err: constant prior means; the real prior mean is ``mean_sim + mean_err``.
+    mean_sim, mean_err: constant prior means; the real prior mean is ``rho mean_sim + mean_err``.
     noise_sim, noise_real: observation noise std of each source.
+    rho: the simulation's weight in the real cost (:class:`mfgait.bo.kernels.MultiFidelityKernel`; 1: (4.20)).
     """
 
     noise_floor_rel = 1e-8
@@ -67,13 +68,17 @@ class MultiFidelityGP:
         mean_err: float = 0.0,
         noise_sim: float = 0.1,
         noise_real: float = 1.0,
+        rho: float = 1.0,
     ) -> None:
         if kernel_sim.dim != kernel_err.dim:
             raise ValueError(f"kernel dimensions differ: sim {kernel_sim.dim}, err {kernel_err.dim}")
         for name, v in (("noise_sim", noise_sim), ("noise_real", noise_real)):
             if not (np.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be finite and >= 0, got {v}")
-        self.kernel = MultiFidelityKernel(kernel_sim, kernel_err)
+        if not (np.isfinite(rho) and rho >= 0):
+            raise ValueError(f"rho must be finite and >= 0, got {rho}")
+        self.kernel = MultiFidelityKernel(kernel_sim, kernel_err, float(rho))
+        self.rho = float(rho)
         self.mean_sim = float(mean_sim)
         self.mean_err = float(mean_err)
         self.noise_sim = float(noise_sim)
@@ -83,7 +88,9 @@ class MultiFidelityGP:
 
     # ------------------------------------------------------------------ prior pieces
     def prior_mean(self, delta: np.ndarray) -> np.ndarray:
-        return self.mean_sim + np.asarray(delta, dtype=float) * self.mean_err
+        """``mean_sim`` (sim) and ``rho mean_sim + mean_err`` (real)."""
+        d = np.asarray(delta, dtype=float)
+        return (1.0 + d * (self.rho - 1.0)) * self.mean_sim + d * self.mean_err
 
     def noise_var(self, delta: np.ndarray) -> np.ndarray:
         """Observation noise variance of each source flag (sigma_sim^2 or sigma_real^2)."""

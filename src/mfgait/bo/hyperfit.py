@@ -54,7 +54,7 @@ from scipy.linalg import cho_solve, lapack
 from scipy.optimize import minimize
 
 from mfgait.bo.gp import MultiFidelityGP, robust_cholesky
-from mfgait.bo.spec import AUTO_KERNEL, KERNEL_CANDIDATES, ModelSpec
+from mfgait.bo.spec import AUTO_KERNEL, COUPLING_FITTED, KERNEL_CANDIDATES, ModelSpec
 
 REFIT_ALWAYS_UNTIL = 300  # observations: up to here every proposal refits (median 0.05 s at n=150, 4-D, loaded machine)
 REFIT_GROWTH = 0.05  # beyond: refit when the history grew by 5% since the last fit
@@ -67,22 +67,42 @@ LS_FRAC = 0.25  # data prior: lengthscale = width / 4 unless the spec gives leng
 # seeing EP for p_min fail to converge in 2 of 4 proposals at n = 1000, 4-D, with fitted lengthscales of 2.4-3.6
 # widths; with this cap it converged in all 4; emukit's peer setup here bounds lengthscales to 2 widths too).
 LS_MAX_WIDTHS = 2.0
+# The simulation's weight rho (f_real = rho f_sim + eps, Kennedy and O'Hagan 2000): prior N(1, RHO_PRIOR_STD^2),
+# centred on the thesis's rho = 1 with one unit of spread (the log parameters' prior std is 1 as well), bounded
+# to [0, 1 + box]: a negative weight (a simulation that is right backwards) is not a model of a simulator.
+RHO_PRIOR_STD = 1.0
 _LOG2PI = math.log(2.0 * math.pi)
 
 
 # ----------------------------------------------------------------------------- parametrization
-def _pack(spec: ModelSpec, bounds: np.ndarray) -> np.ndarray:
+def _pack(spec: ModelSpec, bounds: np.ndarray, with_rho: bool = False) -> np.ndarray:
+    """The fit's parameters: the logs of (lengthscales..., std_sim, std_err, noise_sim, noise_real) and, with
+    ``with_rho``, the simulation's weight ``rho`` itself (it may be 0)."""
     ls = spec.resolved_lengthscales(bounds)
     v = np.r_[ls, spec.std_sim, spec.std_err, spec.noise_sim, spec.noise_real].astype(float)
     tiny = 1e-12 * max(spec.std_sim, spec.std_err, 1e-300)
-    return np.log(np.maximum(v, max(tiny, 1e-300)))
+    t = np.log(np.maximum(v, max(tiny, 1e-300)))
+    return np.r_[t, float(spec.rho)] if with_rho else t
 
 
 def _unpack(spec: ModelSpec, theta: np.ndarray, d: int, n: int) -> ModelSpec:
-    e = np.exp(theta)
-    return replace(spec, lengthscales=e[:d].tolist(), std_sim=float(e[d]), std_err=float(e[d + 1]),
-                   noise_sim=float(e[d + 2]), noise_real=float(e[d + 3]), fit=False, fit_start=None,
-                   fitted_on=int(n))
+    """The spec at ``theta`` (:func:`_pack`). A fitted ``rho`` keeps the real prior mean of ``spec``
+    (``rho mean_sim + mean_err`` is held at ``mean_sim + mean_err``: the fit does not move the means)."""
+    e = np.exp(theta[: d + 4])
+    out = replace(spec, lengthscales=e[:d].tolist(), std_sim=float(e[d]), std_err=float(e[d + 1]),
+                  noise_sim=float(e[d + 2]), noise_real=float(e[d + 3]), fit=False, fit_start=None,
+                  fitted_on=int(n))
+    if theta.size > d + 4:
+        rho = float(theta[d + 4])
+        out = replace(out, rho=rho, mean_err=float(spec.mean_err + (1.0 - rho) * spec.mean_sim))
+    return out
+
+
+def fits_rho(spec: ModelSpec, delta: np.ndarray) -> bool:
+    """Whether the fit of ``spec`` on sources ``delta`` fits ``rho``: ``coupling = "fitted"`` and both sources in
+    the data (with one source alone ``rho`` is not identified)."""
+    d = np.asarray(delta, dtype=float)
+    return spec.coupling == COUPLING_FITTED and bool(np.any(d == 0)) and bool(np.any(d == 1))
 
 
 # ----------------------------------------------------------------------------- prior centre
@@ -132,8 +152,37 @@ def prior_centre(spec: ModelSpec, bounds: np.ndarray, X: np.ndarray, delta: np.n
 
 
 # ----------------------------------------------------------------------------- likelihood and gradient
+def _profiles(kernel: str, alpha: float, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The kernel profile ``P(r2)`` and ``Q = -2 dP/dr2`` of the scaled inputs ``U`` (rows x / l)."""
+    sq = np.einsum("ij,ij->i", U, U)
+    r2 = U @ U.T  # scaled squared distances, in place
+    r2 *= -2.0
+    r2 += sq[:, None]
+    r2 += sq[None, :]
+    np.maximum(r2, 0.0, out=r2)
+    np.fill_diagonal(r2, 0.0)
+    if kernel == "se":
+        r2 *= -0.5
+        P = np.exp(r2, out=r2)
+        return P, P.copy()
+    if kernel == "matern52":  # Q = -2 dP/dr2 = 5/3 (1 + s) exp(-s), s = sqrt(5 r2)
+        s = np.sqrt(5.0 * r2, out=r2)
+        ex = np.exp(-s)
+        Q = (1.0 + s) * ex
+        P = Q + (s * s / 3.0) * ex
+        Q *= 5.0 / 3.0
+        return P, Q
+    r2 *= 0.5 / alpha
+    r2 += 1.0
+    P = np.power(r2, -alpha)
+    return P, np.divide(P, r2, out=r2)
+
+
 class _LML:
-    """log p(y | X, delta, theta) and its gradient in log hyperparameters for one data set."""
+    """log p(y | X, delta, theta) and its gradient in the fit's parameters (:func:`_pack`) for one data set.
+
+    With ``theta`` of size d + 5 the last entry is ``rho``: ``K = (a a') o s_sim^2 P + (delta delta') o
+    s_eps^2 P`` with ``a = 1`` (sim), ``rho`` (real), so ``dK/drho = (delta a' + a delta') o s_sim^2 P``."""
 
     def __init__(self, kernel: str, alpha: float, bounds: np.ndarray, X: np.ndarray, delta: np.ndarray,
                  resid: np.ndarray) -> None:
@@ -148,37 +197,23 @@ class _LML:
 
     def __call__(self, theta: np.ndarray) -> tuple[float, np.ndarray]:
         d, n, r = self.d, self.n, self.real
-        e = np.exp(theta)
+        e = np.exp(theta[: d + 4])
         ls, s2s, s2e = e[:d], e[d] ** 2, e[d + 1] ** 2
+        fit_rho = theta.size > d + 4
+        rho = float(theta[d + 4]) if fit_rho else 1.0
         nv = np.where(r, e[d + 3] ** 2, e[d + 2] ** 2)
         U = self.X / ls
-        sq = np.einsum("ij,ij->i", U, U)
-        r2 = U @ U.T  # scaled squared distances, in place
-        r2 *= -2.0
-        r2 += sq[:, None]
-        r2 += sq[None, :]
-        np.maximum(r2, 0.0, out=r2)
-        np.fill_diagonal(r2, 0.0)
-        if self.kernel == "se":
-            r2 *= -0.5
-            P = np.exp(r2, out=r2)
-            Q = P.copy()
-        elif self.kernel == "matern52":  # Q = -2 dP/dr2 = 5/3 (1 + s) exp(-s), s = sqrt(5 r2)
-            s = np.sqrt(5.0 * r2, out=r2)
-            ex = np.exp(-s)
-            Q = (1.0 + s) * ex
-            P = Q + (s * s / 3.0) * ex
-            Q *= 5.0 / 3.0
-        else:
-            r2 *= 0.5 / self.alpha
-            r2 += 1.0
-            P = np.power(r2, -self.alpha)
-            Q = np.divide(P, r2, out=r2)
-        K = P * s2s  # K = (s_sim^2 + delta delta' s_eps^2) o P
+        P, Q = _profiles(self.kernel, self.alpha, U)
+        av = np.where(r, rho, 1.0)
+        A = np.outer(av, av) if fit_rho else None  # a a'
+        K = P * s2s  # K = (s_sim^2 a a' + delta delta' s_eps^2) o P
+        if A is not None:
+            K *= A
         rr = np.ix_(r, r) if self.n_real else None
         if rr is not None:
             K[rr] += s2e * P[rr]
-        floor = MultiFidelityGP.noise_floor_rel * (s2s + s2e * self.n_real / n)
+        share = (n - self.n_real + rho * rho * self.n_real) / n  # mean of a^2: the floor's sim part
+        floor = MultiFidelityGP.noise_floor_rel * (s2s * share + s2e * self.n_real / n)
         floored = nv < floor
         K[np.diag_indices(n)] += np.maximum(nv, floor)
         L, _ = robust_cholesky(K)
@@ -192,22 +227,29 @@ class _LML:
         W[np.diag_indices(n)] *= 0.5
         W *= -1.0
         W += np.outer(a, a)  # W = alpha alpha' - K^-1, R&W (5.9): d lml / dh = 1/2 tr(W dK/dh)
-        g = np.empty(d + 4)
+        g = np.empty(d + 5 if fit_rho else d + 4)
         wdiag = np.diag(W).copy()
         Q *= W  # W o Q
         P *= W  # W o P
-        g[d] = s2s * float(P.sum())  # 1/2 tr(W 2 s^2 P)
+        PA = P * A if A is not None else P
+        g[d] = s2s * float(PA.sum())  # 1/2 tr(W 2 s^2 (a a') o P)
         g[d + 1] = s2e * float(P[rr].sum()) if rr is not None else 0.0
         g[d + 2] = float(np.sum(wdiag * nv * (~r & ~floored)))
         g[d + 3] = float(np.sum(wdiag * nv * (r & ~floored)))
-        if np.any(floored):  # floor = 1e-8 mean(diag) depends on the signal stds
+        if fit_rho:  # 1/2 tr(W (delta a' + a delta') o s^2 P) = s^2 (sum_{sim, real} + rho sum_{real, real}) W o P
+            g[d + 4] = s2s * (float(P[np.ix_(~r, r)].sum()) + rho * float(P[rr].sum()) if rr is not None else 0.0)
+        if np.any(floored):  # floor = 1e-8 mean(diag) depends on the signal stds (and rho)
             fw = 0.5 * float(np.sum(wdiag[floored])) * MultiFidelityGP.noise_floor_rel
-            g[d] += fw * 2.0 * s2s
+            g[d] += fw * 2.0 * s2s * share
             g[d + 1] += fw * 2.0 * s2e * self.n_real / n
+            if fit_rho:
+                g[d + 4] += fw * s2s * 2.0 * rho * self.n_real / n
         # M = W o S o Q; 1/2 tr(W dK/dlog l_j) = 1/2 sum_ab M_ab (u_aj - u_bj)^2 = sum_a m_a u_aj^2 - u_j' M u_j
         wq_rr = Q[rr] if rr is not None else None
         M = Q
         M *= s2s
+        if A is not None:
+            M *= A
         if rr is not None:
             M[rr] += s2e * wq_rr
         m = M.sum(axis=1)
@@ -221,14 +263,17 @@ def log_posterior(spec: ModelSpec, bounds: np.ndarray, X: np.ndarray, delta: np.
 
 
 def lml_and_gradient(spec: ModelSpec, bounds: np.ndarray, X: np.ndarray, delta: np.ndarray,
-                     y: np.ndarray) -> tuple[float, np.ndarray]:
+                     y: np.ndarray, with_rho: bool = False) -> tuple[float, np.ndarray]:
     """log p(y | X, delta, spec) and its gradient w.r.t. the log of (lengthscales..., std_sim, std_err,
-    noise_sim, noise_real), R&W eq. (5.9)."""
+    noise_sim, noise_real) and, with ``with_rho``, ``rho`` (the prior means held as they are), R&W eq. (5.9)."""
     bounds = np.asarray(bounds, dtype=float)
     X = np.asarray(X, dtype=float).reshape(-1, bounds.shape[0])
     delta = np.asarray(delta, dtype=float).reshape(-1)
-    resid = np.asarray(y, dtype=float).reshape(-1) - (spec.mean_sim + delta * spec.mean_err)
-    return _LML(spec.kernel, spec.alpha, bounds, X, delta, resid)(_pack(spec, bounds))
+    mean = (1.0 + delta * (spec.rho - 1.0)) * spec.mean_sim + delta * spec.mean_err
+    resid = np.asarray(y, dtype=float).reshape(-1) - mean
+    theta = _pack(spec, bounds, with_rho or spec.rho != 1.0)
+    lml, g = _LML(spec.kernel, spec.alpha, bounds, X, delta, resid)(theta)
+    return lml, g if with_rho else g[: bounds.shape[0] + 4]
 
 
 # ----------------------------------------------------------------------------- the fit
@@ -306,11 +351,15 @@ def _fit_kernel(spec: ModelSpec, start: ModelSpec | None, bounds: np.ndarray, X:
     """The MAP fit of one kernel (``spec.kernel``) and its log posterior ``log p(y|h) + log p(h)`` (the
     normal prior's constant dropped, the same for every kernel)."""
     d, n = bounds.shape[0], X.shape[0]
-    centre_spec = prior_centre(replace(spec, fit_start=None), bounds, X, delta, y)
-    centre = _pack(centre_spec, bounds)
+    centre_spec = replace(prior_centre(replace(spec, fit_start=None), bounds, X, delta, y), rho=1.0)
+    with_rho = fits_rho(spec, delta)
+    centre = _pack(centre_spec, bounds, with_rho)
     resid = y - (centre_spec.mean_sim + delta * centre_spec.mean_err)
     lml = _LML(spec.kernel, spec.alpha, bounds, X, delta, resid)
-    var = prior_log_std**2
+    var: float | np.ndarray = prior_log_std**2
+    if with_rho:
+        var = np.full(centre.size, prior_log_std**2)
+        var[-1] = RHO_PRIOR_STD**2
 
     def objective(theta: np.ndarray) -> tuple[float, np.ndarray]:
         try:
@@ -318,16 +367,18 @@ def _fit_kernel(spec: ModelSpec, start: ModelSpec | None, bounds: np.ndarray, X:
         except (np.linalg.LinAlgError, ValueError, FloatingPointError):
             return 1e300, np.zeros_like(theta)
         diff = theta - centre
-        f = -(val - 0.5 * float(diff @ diff) / var)
+        f = -(val - 0.5 * (float(np.sum(diff * diff / var)) if with_rho else float(diff @ diff) / var))
         if not np.isfinite(f) or not np.all(np.isfinite(g)):
             return 1e300, np.zeros_like(theta)
         return f, -(g - diff / var)
 
     lo, hi = centre - box, centre + box
+    if with_rho:
+        lo[-1] = 0.0
     width = bounds[:, 1] - bounds[:, 0]
     hi[:d] = np.maximum(np.minimum(hi[:d], np.log(LS_MAX_WIDTHS * width)), lo[:d] + 1e-9)
     if start is not None:
-        starts = [np.clip(_pack(start, bounds), lo, hi)]
+        starts = [np.clip(_pack(start, bounds, with_rho), lo, hi)]
     else:
         rng = np.random.default_rng(seed)
         starts = [centre] + [np.clip(centre + 0.5 * rng.standard_normal(centre.size), lo, hi)

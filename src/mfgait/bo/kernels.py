@@ -143,14 +143,28 @@ def make_kernel(name: str, lengthscales: np.ndarray, std: float, alpha: float = 
 
 @dataclass
 class MultiFidelityKernel:
-    """The MF-ES kernel (4.20): ``k((t,d),(t',d')) = k_sim(t,t') + d d' k_eps(t,t')``, d = 1 real, 0 sim."""
+    """The MF-ES kernel (4.20): ``k((t,d),(t',d')) = k_sim(t,t') + d d' k_eps(t,t')``, d = 1 real, 0 sim.
+
+    ``rho`` generalizes it to the autoregressive model of Kennedy and O'Hagan ("Predicting the output from a
+    complex computer code when fast approximations are available", Biometrika 2000): ``f_real = rho f_sim +
+    eps``, i.e. ``k = a(d) a(d') k_sim + d d' k_eps`` with ``a(d) = 1 + d (rho - 1)``. ``rho = 1`` is (4.20);
+    ``rho = 0`` makes the real cost independent of the simulation (:mod:`mfgait.bo.sim_coupling`)."""
 
     kernel_sim: StationaryKernel
     kernel_err: StationaryKernel
+    rho: float = 1.0
+
+    def _weights(self, d: np.ndarray) -> np.ndarray:
+        return 1.0 + d * (self.rho - 1.0)
 
     def __call__(self, A: np.ndarray, da: np.ndarray, B: np.ndarray, db: np.ndarray) -> np.ndarray:
         da = np.asarray(da, dtype=float).reshape(-1)
         db = np.asarray(db, dtype=float).reshape(-1)
+        if self.rho != 1.0:
+            K = self.kernel_sim(A, B) * np.outer(self._weights(da), self._weights(db))
+            if np.any(da) and np.any(db):
+                K += np.outer(da, db) * self.kernel_err(A, B)
+            return K
         ks, ke = self.kernel_sim, self.kernel_err
         both = bool(np.any(da) and np.any(db))
         if both and np.array_equal(ks.lengthscales, ke.lengthscales):  # one distance matrix for both parts
@@ -173,4 +187,4 @@ class MultiFidelityKernel:
 
     def diag(self, A: np.ndarray, da: np.ndarray) -> np.ndarray:
         da = np.asarray(da, dtype=float).reshape(-1)
-        return self.kernel_sim.diag(A) + da * da * self.kernel_err.diag(A)
+        return self._weights(da) ** 2 * self.kernel_sim.diag(A) + da * da * self.kernel_err.diag(A)

@@ -19,12 +19,12 @@ from __future__ import annotations
 
 import copy
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
-from mfgait.bo import cost_transform, fall_budget, info_keys
+from mfgait.bo import cost_transform, fall_budget, info_keys, source_rule
 from mfgait.bo.acq_opt import maximize, nearest_distance, sobol_points
 from mfgait.bo.choices import SOURCE_RULES, SOURCES
 from mfgait.bo.entropy_search import EntropySearch, incumbent_value, log_expected_improvement
@@ -44,6 +44,7 @@ from mfgait.bo.options import (
 )
 from mfgait.bo.random_search import random_search_step
 from mfgait.bo.safety import NoSafety, Safety
+from mfgait.bo.source_rule import sim_threshold
 from mfgait.bo.spec import ModelSpec
 from mfgait.errors import ConfigError
 
@@ -85,12 +86,22 @@ class Problem:
 
 
 def fitted_spec(spec: ModelSpec, bounds: np.ndarray, X: np.ndarray, delta: np.ndarray, y: np.ndarray) -> ModelSpec:
-    """``spec`` itself, or its MAP refit on the history when ``spec.fit`` (:func:`mfgait.bo.hyperfit.fitted`)."""
-    if spec.fit:
-        from mfgait.bo.hyperfit import fitted
+    """``spec`` itself, or its MAP refit on the history when ``spec.fit`` (:func:`mfgait.bo.hyperfit.fitted`),
+    then, with ``coupling = "fitted"``, that fit (with its weight ``rho``) or the independent model, whichever
+    predicts the held-out real observations better (:func:`mfgait.bo.sim_coupling.choose_coupling`; the
+    real-only fit is the one real-only ES makes, in the kernel the shared fit chose). A warm start reused
+    without a refit keeps its choice."""
+    if not spec.fit:
+        return spec
+    from mfgait.bo import sim_coupling
+    from mfgait.bo.hyperfit import fitted
 
-        return fitted(spec, bounds, X, delta, y)
-    return spec
+    out = fitted(spec, bounds, X, delta, y)
+    if out.lengthscales_err is not None or not sim_coupling.applies(spec, delta):
+        return out
+    real = np.asarray(delta) == 1
+    alone = fitted(replace(spec, kernel=out.kernel, fit_start=None), bounds, X[real], delta[real], y[real])
+    return sim_coupling.choose_coupling(out, alone, bounds, X, delta, y)
 
 
 class Models:
@@ -448,6 +459,8 @@ class EntropySearchReal(ModelMethod):
     def propose(self, pb: Problem) -> Proposal:
         sources, u = self._sources(pb)
         models, info = self._start(pb)
+        if models.spec.rho == 0.0 and "sim" in u:  # the independent model: a simulation says nothing of real
+            sources, u = ("real",), {"real": u["real"]}
         es, cand = self._entropy_search(pb, models, info)
         self._budget_limit(models, es, cand, info)
         t3 = time.perf_counter()
@@ -502,13 +515,6 @@ class EntropySearchReal(ModelMethod):
         return x, chosen, reason
 
 
-def sim_threshold(u_sim: float, u_real: float, std_err: float) -> float:
-    """gamma = sqrt(u_sim / u_real) * zeta of Kandasamy et al. (NeurIPS 2016, Sec. 3, two fidelities), with
-    zeta, the bound on |f_real - f_sim|, taken as the error latent's prior std s_eps (the model's own scale
-    of the sim-real gap, in GP units)."""
-    return float(np.sqrt(u_sim / u_real) * std_err)
-
-
 class MultiFidelityES(EntropySearchReal):
     """MF-ES (4.21): argmax over theta and source i of dH_i(theta) / u_i; without a "sim" cost, ES on real.
 
@@ -549,27 +555,7 @@ class MultiFidelityES(EntropySearchReal):
 
     def _apply_source_rule(self, pb: Problem, models: Models, u: dict[str, float], best: dict, x: np.ndarray,
                            chosen: str, reason: str, info: dict) -> tuple[np.ndarray, str, str]:
-        rule = self.options.source_rule
-        if rule == "dh" or "sim" not in u or "real" not in u:  # one source (e.g. sim only while a real trial is out)
-            info[info_keys.SOURCE_RULE] = {"rule": rule, "why": "argmax of dH_i / u_i (4.21)"}
-            return x, chosen, reason
-        gamma = sim_threshold(u["sim"], u["real"], models.spec.std_err)
-        _, v = models.gp.predict(x[None], np.zeros(1))
-        sig = float(np.sqrt(v[0]))
-        rec: dict[str, Any] = {"rule": rule, "sigma_sim": sig, "gamma": gamma, "source_dh": chosen}
-        info[info_keys.SOURCE_RULE] = rec
-        if chosen == "real":
-            rec["why"] = "argmax of dH_i / u_i (4.21) is real"
-            return x, chosen, reason
-        if sig > gamma:
-            rec["why"] = "sigma_sim(x_t) > gamma: the simulation is still informative at x_t"
-            return x, chosen, reason
-        if "real" in best and (not models.safety.active or bool(models.safety.real_allowed(x[None])[0])):
-            rec["why"] = "sigma_sim(x_t) <= gamma: real query at the real source's argmax of dH_real / u_real"
-            rec["x_t"] = [float(v) for v in x]
-            return best["real"][0], "real", reason or "no fall model"
-        rec["why"] = "sigma_sim(x_t) <= gamma but P_real(fall) > p_fall_real at x_t: simulation at x_t"
-        return x, chosen, reason
+        return source_rule.apply(self.options.source_rule, models, u, best, x, chosen, reason, info)
 
     def _sources(self, pb: Problem) -> tuple[tuple[str, ...], dict[str, float]]:
         if "real" not in pb.costs:

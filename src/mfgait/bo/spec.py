@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from mfgait.bo.choices import COUPLINGS
 from mfgait.bo.gp import MultiFidelityGP
 from mfgait.bo.kernels import KERNELS, make_kernel
 
@@ -14,6 +15,8 @@ PRIORS = ("data", "spec")
 AUTO_KERNEL = "auto"  # the kernel chosen by the fit's evidence among KERNEL_CANDIDATES (mfgait.bo.hyperfit)
 KERNEL_CANDIDATES = KERNELS  # every kernel of mfgait.bo.kernels
 UNFITTED_AUTO_KERNEL = "rq"  # "auto" without a fit (fit=False, or too few points to fit): the thesis's RQ
+# "shared": always (4.20), the thesis; "fitted": rho fitted and the choice of mfgait.bo.sim_coupling
+COUPLING_SHARED, COUPLING_FITTED = COUPLINGS
 
 
 @dataclass
@@ -37,6 +40,16 @@ class ModelSpec:
     ``fit_start`` is call-time state, not a setting: the previous proposal's fitted spec (its dict), set by
     the study to warm-start the fit. ``fitted_on`` is set on a fitted spec: the number of observations it
     was fitted on (None otherwise).
+
+    ``coupling``: how the fit relates the simulation to the real cost. ``"shared"`` (the default): always
+    (4.20), the thesis. ``"fitted"``: the fit also fits the simulation's weight ``rho`` (Kennedy and
+    O'Hagan's ``f_real = rho f_sim + eps``) and keeps that model or the independent one (``rho = 0``, the
+    real cost a GP of its own), whichever predicts the held-out real observations better
+    (:mod:`mfgait.bo.sim_coupling`, which sets ``coupling_evidence``). Not the default: on the benchmark
+    problems it lowers the harm of a wrong simulation but costs more where the simulation is right
+    (benchmarks/RESULTS.md, "The simulation must pay"). A GP of the spec has ``f_real = rho f_sim + eps``
+    (:class:`mfgait.bo.kernels.MultiFidelityKernel`): ``rho`` 1 is (4.20), 0 the independent model, whose
+    error part has its own ``lengthscales_err`` (None: ``lengthscales``).
     """
 
     kernel: str = AUTO_KERNEL
@@ -53,10 +66,18 @@ class ModelSpec:
     fit_start: dict | None = None
     fitted_on: int | None = None
     evidence: dict | None = None
+    coupling: str = COUPLING_SHARED
+    rho: float = 1.0
+    lengthscales_err: list[float] | None = None
+    coupling_evidence: dict | None = None
 
     def __post_init__(self) -> None:
         if self.prior not in PRIORS:
             raise ValueError(f"model prior must be one of {', '.join(PRIORS)}, got {self.prior!r}")
+        if self.coupling not in COUPLINGS:
+            raise ValueError(f"model coupling must be one of {', '.join(COUPLINGS)}, got {self.coupling!r}")
+        if not (np.isfinite(self.rho) and self.rho >= 0):
+            raise ValueError(f"model rho must be finite and >= 0, got {self.rho!r}")
 
     @classmethod
     def from_thesis(cls, s_tot: float, kappa: float, **kw: Any) -> ModelSpec:
@@ -97,11 +118,13 @@ class ModelSpec:
     def build_gp(self, bounds: np.ndarray) -> MultiFidelityGP:
         """An unfitted :class:`MultiFidelityGP` with these hyperparameters."""
         ls = self.resolved_lengthscales(bounds)
+        ls_err = ls if self.lengthscales_err is None else np.asarray(self.lengthscales_err, dtype=float).reshape(-1)
         return MultiFidelityGP(
             make_kernel(self.resolved_kernel(), ls, self.std_sim, self.alpha),
-            make_kernel(self.resolved_kernel(), ls, self.std_err, self.alpha),
+            make_kernel(self.resolved_kernel(), ls_err, self.std_err, self.alpha),
             mean_sim=self.mean_sim,
             mean_err=self.mean_err,
             noise_sim=self.noise_sim,
             noise_real=self.noise_real,
+            rho=self.rho,
         )

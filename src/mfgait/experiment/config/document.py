@@ -114,6 +114,7 @@ class ExperimentConfig:
             noise_real=m.noise_real,
             fit=m.fit,
             prior="data" if self.model_prior == "data" else "spec",
+            coupling=m.coupling,
         )
 
     def stop_rule(self):

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from mfgait.bo.choices import KERNELS, TRANSFORMS
+from mfgait.bo.choices import COUPLINGS, KERNELS, TRANSFORMS
 from mfgait.bo.spec import ModelSpec
 from mfgait.experiment.config.table import Table
 
@@ -32,6 +32,7 @@ class ModelConfig:
     # "auto": "config" when [model] s_tot is set (by the config or a calibration file, i.e. measured), else "data"
     s_tot_given: bool = False
     transform: str | None = None  # "log" (GP of log J) or "identity"; None: log with falls = constraint
+    coupling: str = _SPEC.coupling  # "shared" (4.20); "fitted": rho fitted, independent model if it predicts better
 
 
 def parse_model(data: Any, path: Path, n_parameters: int) -> ModelConfig:
@@ -51,6 +52,7 @@ def parse_model(data: Any, path: Path, n_parameters: int) -> ModelConfig:
         prior=mt.string("prior", d.prior, MODEL_PRIORS),
         s_tot_given=mt.has("s_tot"),
         transform=mt.string("transform", d.transform, TRANSFORMS),
+        coupling=mt.string("coupling", d.coupling, COUPLINGS),
     )
     if model.kappa > 1:
         raise mt.error("kappa", model.kappa, "must be in [0, 1] (Eq. 5.13)")
