@@ -45,7 +45,8 @@ def _columns(path: Path) -> dict[int, str | None]:
 
 
 #: ModelSpec fields added after the fixture was written (5a7171f), with the value an old spec reads back as
-NEW_SPEC_FIELDS = {"evidence": None}
+NEW_SPEC_FIELDS = {"evidence": None, "coupling": "shared", "rho": 1.0, "lengthscales_err": None,
+                   "coupling_evidence": None}
 
 
 def _as_old(spec: dict | None) -> dict | None:
