@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import threading
 from collections import OrderedDict
 from dataclasses import replace
 
@@ -41,6 +42,7 @@ __all__ = ["ERROR_FIT_CACHE", "error_fit_data", "error_fit_rows", "fit_fall_mode
 
 ERROR_FIT_CACHE = 8  # error-latent fits kept per process (a study needs one; a few for views and benchmarks)
 _error_fits: OrderedDict[bytes, ErrorFit] = OrderedDict()
+_error_fits_lock = threading.Lock()  # a dashboard's threads may fit beside each other
 
 
 def error_fit_rows(data: FallData) -> int:
@@ -85,14 +87,16 @@ def _error_fit(data: FallData, spec: FallSpec, lengthscales: np.ndarray, widths:
     """:func:`fit_error_latent` on :func:`error_fit_data`, computed once per distinct input (module docstring)."""
     fit_data = error_fit_data(data)
     key = _key(fit_data, spec, lengthscales, widths)
-    hit = _error_fits.get(key)
+    with _error_fits_lock:
+        hit = _error_fits.get(key)
+        if hit is not None:
+            _error_fits.move_to_end(key)
     if hit is None:
-        hit = fit_error_latent(fit_data, spec, lengthscales, widths)
-        _error_fits[key] = hit
-        while len(_error_fits) > ERROR_FIT_CACHE:
-            _error_fits.popitem(last=False)
-    else:
-        _error_fits.move_to_end(key)
+        hit = fit_error_latent(fit_data, spec, lengthscales, widths)  # outside the lock: seconds at n = 1000
+        with _error_fits_lock:
+            _error_fits[key] = hit
+            while len(_error_fits) > ERROR_FIT_CACHE:
+                _error_fits.popitem(last=False)
     return _copy(hit)
 
 
