@@ -139,3 +139,38 @@ def test_a_slow_model_is_built_off_the_request_path(db, monkeypatch):
         gate.set()
         m = _settled_model(c)
         assert m["n_history"] == 7 and builds["n"] == 2
+
+
+def test_model_views_are_built_one_at_a_time_and_at_most_a_quarter_of_the_time(db, monkeypatch):
+    """A study that grows faster than its model view is built gets one build at a time, each for the newest
+    history, with a pause of DUTY times the last build's duration between them."""
+    from mfgait.dashboard import model
+
+    spans, running = [], {"n": 0, "max": 0}
+    real = model.model_view
+
+    def slow(study):
+        running["n"] += 1
+        running["max"] = max(running["max"], running["n"])
+        t0 = time.monotonic()
+        time.sleep(0.3)
+        out = real(study)
+        spans.append((t0, time.monotonic()))
+        running["n"] -= 1
+        return out
+
+    monkeypatch.setattr(model, "model_view", slow)
+    cache = model.ModelCache(wait=0.05)
+    t_end = time.monotonic() + 6.0
+    i = 0
+    while time.monotonic() < t_end:  # a new complete trial every 50 ms, and a poll after each
+        with Study.load(db) as s:
+            s.tell(s.ask({"x": (i % 10) / 10, "y": 0.3}, "sim"), 2.0, user_attrs={"falls": 0})
+            key = model.history_key(s)
+        cache.get_for(key, lambda: Study.load(db))
+        i += 1
+    assert running["max"] == 1 and len(spans) >= 2
+    for (a0, a1), (b0, _) in zip(spans, spans[1:], strict=False):
+        assert b0 - a1 >= model.DUTY * (a1 - a0) * 0.9
+    busy = sum(b - a for a, b in spans)
+    assert busy <= 0.4 * (spans[-1][1] - spans[0][0])

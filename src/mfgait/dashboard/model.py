@@ -136,15 +136,22 @@ def history_key(study: Study) -> tuple:
     return str(study.path), len(done), done[-1].number if done else -1
 
 
+#: after a model-view build of t seconds the next one starts no sooner than DUTY * t later: the views take at most
+#: a quarter of a core on average, however fast the study grows (a learner proposing every second would
+#: otherwise keep a core busy with views that are out of date when they are done)
+DUTY = 3.0
+
+
 class ModelCache:
     """``model_view`` computed once per history of a study file, off the request path (thread-safe).
 
-    On a large study the view takes long (the fall classifier and the recommendation's search: minutes for
-    1000 trials on a loaded 2-core machine), and it is needed again at every new complete trial. So a new
-    history starts one build in a background thread at the lowest CPU priority (``nice`` 19 for that thread,
-    Linux; a learner in the same machine or process keeps its CPU), and a request waits for it at most
-    ``wait`` seconds: then it gets the previous history's view, marked ``updating`` (or, before the first
-    one, ``kind`` ``none`` with the reason), and the page asks again at its next poll."""
+    On a large study the view takes long (the fall classifier, the grids, the recommendation's search when no
+    proposal stored one: seconds for 1000 trials), and it is needed again at every new complete trial. So one
+    build at a time runs in a background thread at the lowest CPU priority (``nice`` 19 for that thread,
+    Linux), for the newest history when it starts, and the next one starts no sooner than :data:`DUTY` times
+    the last one's duration after it. A request waits for its history's view at most ``wait`` seconds: then
+    it gets the newest view there is, marked ``updating`` (or, before the first one, ``kind`` ``none`` with
+    the reason), and the page asks again at its next poll. ``learner_grace``: see the module docstring."""
 
     def __init__(self, wait: float = 5.0, learner_grace: float = 0.0) -> None:
         self.wait = float(wait)
@@ -152,26 +159,35 @@ class ModelCache:
         self._lock = threading.Lock()
         self._key: tuple | None = None
         self._value: tuple[dict, ModelView | None] | None = None
-        self._building: tuple | None = None
+        self._building = False
+        self._next_start = 0.0
         self._done = threading.Condition(self._lock)
 
-    def _build(self, key: tuple, open_study: Any) -> None:
+    def _build(self, open_study: Any) -> None:
         with contextlib.suppress(OSError, AttributeError):
             os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
+        pause = self._next_start - time.monotonic()
+        if pause > 0:
+            time.sleep(pause)
+        took, key = 0.0, None
         try:
             if self.learner_grace > 0:
-                self._await_proposal(key, open_study)
+                self._await_proposal(open_study)
             with open_study() as s:
+                key = history_key(s)
+                t0 = time.monotonic()
                 value = model_view(s)
+                took = time.monotonic() - t0
         except Exception as exc:  # noqa: BLE001 - shown to the page as the reason
             value = (to_jsonable({"kind": "none", "reason": f"the model cannot be built: {exc}"}), None)
         with self._done:
-            self._key, self._value, self._building = key, value, None
+            self._key, self._value, self._building = key, value, False
+            self._next_start = time.monotonic() + DUTY * took
             self._done.notify_all()
 
-    def _await_proposal(self, key: tuple, open_study: Any, poll: float = 0.25) -> None:
-        """Wait at most ``learner_grace`` seconds until the learner has stored its proposal from the history
-        ``key`` (or the history has moved on): reading the trials is cheap, computing their fits is not."""
+    def _await_proposal(self, open_study: Any, poll: float = 0.25) -> None:
+        """Wait at most ``learner_grace`` seconds until the learner has stored its proposal from the study's
+        present history (whichever it is by then): reading the trials is cheap, computing their fits is not."""
         deadline = time.monotonic() + self.learner_grace
         with open_study() as s:
             seen = None
@@ -179,17 +195,17 @@ class ModelCache:
                 version = s.data_version()  # a PRAGMA: the trials are read again only after a commit
                 if version != seen:
                     seen = version
-                    if proposal_now(s.trials) is not None or history_key(s) != key:
+                    if proposal_now(s.trials) is not None:
                         return
                 time.sleep(poll)
 
     def get_for(self, key: tuple, open_study: Any) -> tuple[dict[str, Any], ModelView | None]:
         """(document, view) for the history ``key`` (:func:`history_key`); ``open_study()`` opens the study for
-        a build. The previous history's, marked ``updating``, while the build for ``key`` runs."""
+        a build. The newest view there is, marked ``updating``, while a build runs."""
         with self._done:
-            if self._key != key and self._building != key:
-                self._building = key
-                threading.Thread(target=self._build, args=(key, open_study), name="mfgait-model-view",
+            if self._key != key and not self._building:
+                self._building = True
+                threading.Thread(target=self._build, args=(open_study,), name="mfgait-model-view",
                                  daemon=True).start()
             if self._key != key:
                 self._done.wait_for(lambda: self._key == key, timeout=self.wait)
