@@ -174,3 +174,14 @@ def test_model_views_are_built_one_at_a_time_and_at_most_a_quarter_of_the_time(d
         assert b0 - a1 >= model.DUTY * (a1 - a0) * 0.9
     busy = sum(b - a for a, b in spans)
     assert busy <= 0.4 * (spans[-1][1] - spans[0][0])
+
+
+def test_a_snapshot_answers_every_read_of_the_trials_from_one_read(db):
+    with Study.load(db) as s, Study.load(db) as other:
+        before = s.trials
+        with s.snapshot():
+            assert s.trials == before and s.complete_trials() == [t for t in before if t.state == "complete"]
+            assert s.trial(before[2].number) == before[2]
+            other.tell(other.ask({"x": 0.5, "y": 0.9}, "sim"), 4.0, user_attrs={"falls": 0})
+            assert s.trials == before  # one consistent view for the whole block
+        assert len(s.trials) == len(before) + 1

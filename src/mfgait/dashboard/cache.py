@@ -82,7 +82,7 @@ class DocumentCache:
             hit = self._docs.get(name)
             if hit is not None and hit[0] == key:
                 return hit[1]
-            with self._open() as s:
+            with self._open() as s, s.snapshot():  # one read of the trials per build
                 value = build(s)
             self._docs[name] = (key, value)
             return value

@@ -173,7 +173,7 @@ class ModelCache:
         try:
             if self.learner_grace > 0:
                 self._await_proposal(open_study)
-            with open_study() as s:
+            with open_study() as s, s.snapshot():  # one read of the trials for the whole view
                 key = history_key(s)
                 t0 = time.monotonic()
                 value = model_view(s)

@@ -330,6 +330,7 @@ class StudyStore:
 
     def __init__(self, conn: StudyConnection, path: Path) -> None:
         self.conn = conn
+        self._snapshot: list[Trial] | None = None  # set by snapshot()
         self.path = path
         columns = {r["name"] for r in conn.execute("PRAGMA table_info(trials)")}
         #: a read-only file older than schema 3 has no ``fitted_spec`` column (it is not upgraded)
@@ -363,9 +364,24 @@ class StudyStore:
             c.execute("UPDATE meta SET value = ? WHERE key = 'stop_reason'", (dumps(reason),))
 
     # ------------------------------------------------------------------ reading trials
+    @contextlib.contextmanager
+    def snapshot(self, study_id: str | None) -> Iterator[None]:
+        """Within the block :meth:`trials` answers from one read of all trials (the trials are frozen), for a
+        reader that asks for them several times and wants one consistent view (the dashboard's documents). For
+        reading only: a write inside the block would not be seen by it."""
+        self._snapshot = None
+        self._snapshot = self.trials(study_id)
+        try:
+            yield
+        finally:
+            self._snapshot = None
+
     def trials(self, study_id: str | None, states: tuple[str, ...] | None = None, number: int | None = None
                ) -> list[Trial]:
         """The trials (all, those in ``states``, or trial ``number``), by number; a damaged row is a StorageError."""
+        snap = self._snapshot
+        if snap is not None:
+            return [t for t in snap if (states is None or t.state in states) and (number is None or t.number == number)]
         where, args = [], []
         if states is not None:
             where.append(f"state IN ({', '.join('?' * len(states))})")

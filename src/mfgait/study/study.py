@@ -18,9 +18,8 @@ returns the oldest pending trial again (the caller re-runs it, or calls :meth:`S
 ``ask(new=True)`` skips that rule, for callers that evaluate several trials at once. Enqueued points
 (state ``waiting``, from :meth:`Study.enqueue`) are handed out by ``ask`` before any new proposal.
 
-Every write (ask, enqueue, tell, fail, abandon, a recorded stop) is one transaction committed before
-the call returns; invalid input raises before anything is written, so a refused call leaves the
-stored study unchanged.
+Every write (ask, enqueue, tell, fail, abandon, a recorded stop) is one transaction committed before the call
+returns; invalid input raises before anything is written, so a refused call leaves the stored study unchanged.
 """
 
 from __future__ import annotations
@@ -162,10 +161,12 @@ class Study:
         self._store.close()
 
     def data_version(self) -> int:
-        """SQLite's ``PRAGMA data_version`` of this study's connection: it changes when another connection (this
-        process's or another's) has committed to the study since the last call. A reader that keeps one study
-        open only to ask this knows when what it built from the file is out of date (the dashboard's cache)."""
+        """SQLite's ``PRAGMA data_version``: it changes when another connection has committed since the last call."""
         return self._store.data_version()
+
+    def snapshot(self) -> Any:
+        """A block in which every read of the trials answers from one read (:meth:`StudyStore.snapshot`)."""
+        return self._store.snapshot(self.study_id)
 
     def __enter__(self) -> Study:
         return self
