@@ -17,32 +17,7 @@ import pytest
 
 pytest.importorskip("uvicorn")
 
-CONFIG = """
-[experiment]
-name = "proc"
-plane = "sagittal"
-seed = 7
-[parameters]
-"FootAngleY.P" = [0.0, 4.0]
-"FootAngleY.D" = [0.0, 4.0]
-[sim]
-trials = 2
-workers = 1
-runner = "mfgait.experiment.toy:toy_runner"
-[real]
-backend = "proxy"
-[sources]
-sim = 1.0
-real = 3.0
-[model]
-mu_sim = 30.0
-mu_eps = -10.0
-s_tot = 10.0
-[stop]
-eps_kld = "none"
-max_iter = {max_iter}
-max_real = {max_iter}
-"""
+from mfgait.experiment.toy import toy_config  # noqa: E402
 
 
 def _default_sigint() -> None:  # a shell's background job ignores SIGINT, and its children inherit that
@@ -51,7 +26,7 @@ def _default_sigint() -> None:  # a shell's background job ignores SIGINT, and i
 
 def _learn(tmp_path: Path, max_iter: int, port: int = 0) -> tuple[subprocess.Popen, Path]:
     cfg = tmp_path / "proc.toml"
-    cfg.write_text(CONFIG.format(max_iter=max_iter))
+    cfg.write_text(toy_config("proc", max_iter))
     out = tmp_path / "learn.txt"
     env = dict(os.environ, PYTHONUNBUFFERED="1", MFGAIT_DASHBOARD_TOKEN="")
     with out.open("w") as fh:

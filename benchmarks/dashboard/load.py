@@ -35,33 +35,6 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-CONFIG = """
-[experiment]
-name = "load"
-plane = "sagittal"
-seed = 7
-[parameters]
-"FootAngleY.P" = [0.0, 4.0]
-"FootAngleY.D" = [0.0, 4.0]
-[sim]
-trials = 2
-workers = 1
-runner = "mfgait.experiment.toy:toy_runner"
-[real]
-backend = "proxy"
-[sources]
-sim = 1.0
-real = 3.0
-[model]
-mu_sim = 30.0
-mu_eps = -10.0
-s_tot = 10.0
-[stop]
-eps_kld = "none"
-max_iter = {max_iter}
-max_real = {max_iter}
-"""
-
 ENDPOINTS = ("/api/study", "/api/trials", "/api/model")
 
 
@@ -115,10 +88,10 @@ def build_study(out: Path, n: int, proposals: int) -> tuple[Path, Path]:
     from mfgait.experiment.config import load_config
     from mfgait.experiment.sim_eval import REAL_STREAM, SIM_STREAM, trial_seed
     from mfgait.experiment.study_setup import open_study
-    from mfgait.experiment.toy import toy_runner
+    from mfgait.experiment.toy import toy_config, toy_runner
 
     cfg_path = out / "load.toml"
-    cfg_path.write_text(CONFIG.format(max_iter=n + 2 * proposals))
+    cfg_path.write_text(toy_config("load", n + 2 * proposals))
     db = out / "load.db"
     for p in out.glob("load.db*"):
         p.unlink()

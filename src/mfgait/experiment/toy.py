@@ -80,3 +80,36 @@ def raising_runner(world: str, overrides: dict[str, Any], protocol: dict[str, fl
         return fn(gains, seed)
 
     return trial
+
+
+_CONFIG = """[experiment]
+name = "{name}"
+plane = "sagittal"
+seed = {seed}
+[parameters]
+"FootAngleY.P" = [0.0, 4.0]
+"FootAngleY.D" = [0.0, 4.0]
+[sim]
+trials = 2
+workers = 1
+runner = "mfgait.experiment.toy:toy_runner"
+[real]
+backend = "proxy"
+[sources]
+sim = 1.0
+real = 3.0
+[model]
+mu_sim = 30.0
+mu_eps = -10.0
+s_tot = 10.0
+[stop]
+eps_kld = "none"
+max_iter = {max_iter}
+max_real = {max_iter}
+"""
+
+
+def toy_config(name: str, max_iter: int, seed: int = 7) -> str:
+    """A foot2d-shaped ``mfgait learn`` config on :func:`toy_runner` and the proxy backend (sim 1, real 3, no
+    KLD stop, at most ``max_iter`` evaluations): the study that tests and benchmarks drive the CLI with."""
+    return _CONFIG.format(name=name, seed=int(seed), max_iter=int(max_iter))
