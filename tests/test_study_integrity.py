@@ -276,7 +276,7 @@ def test_damaged_trial_row_is_a_storage_error_naming_the_trial(tmp_path, column,
     assert r.returncode == 2 and "trial 1" in r.stderr and "Traceback" not in r.stderr
 
 
-# ---------------------------------------------------------------------------------------------- schema 1 -> 3
+# ------------------------------------------------------------------------------------------ schema 1 -> current
 #: the trials table of schema version 1 (before the state ``excluded`` and the column ``fitted_spec``)
 V1_TRIALS = """CREATE TABLE trials (
     number INTEGER PRIMARY KEY,
@@ -302,5 +302,7 @@ def test_version_1_file_is_upgraded_when_opened_for_writing(tmp_path):
         s.exclude(0, "the robot was hit by a cable")
         assert s.trial(0).state == "excluded"
     con = sqlite3.connect(path)
-    assert con.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "3"
+    assert con.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == str(
+        storage.SCHEMA_VERSION)
+    assert con.execute("SELECT number, changed FROM trials").fetchall() == [(0, 2)]  # number + 1, then excluded
     con.close()

@@ -28,11 +28,17 @@ Tables
     one row per trial; ``number`` is 0, 1, 2, ... in creation order and doubles as the counter ``k``
     of the proposal's random stream ``default_rng([seed, k])``. ``fitted_spec`` repeats the proposal's
     ``info["fitted_spec"]`` (the MAP-fitted hyperparameters, JSON) so that the newest fit is one indexed
-    query (:meth:`StudyStore.latest_fitted_spec`); NULL for a trial without one.
+    query (:meth:`StudyStore.latest_fitted_spec`); NULL for a trial without one. ``changed`` is the file's
+    change counter: the triggers ``trials_changed_insert`` and ``trials_changed_update`` set it, in the same
+    transaction, to one more than the largest ``changed`` of any trial whenever a row is inserted or any other
+    column of it updated (by mfgait or by any other writer), so the rows changed since a reader's last look are
+    ``changed > last`` (indexed; :meth:`StudyStore.changes_since`) and a reader that keeps the trials in
+    memory (:class:`mfgait.study.mirror.TrialMirror`, the dashboard) reads only those. Trials are never deleted.
 
-Schema versions: 2 added the trial state ``excluded``, 3 the column ``fitted_spec``. An older file is upgraded
-in one transaction when it is opened for writing (a version-1 file also gets a ``study_id``; the column is
-filled from each trial's stored ``info``); a read-only one is read as it is.
+Schema versions: 2 added the trial state ``excluded``, 3 the column ``fitted_spec``, 4 the column ``changed``
+and its triggers. An older file is upgraded in one transaction when it is opened for writing (a version-1 file
+also gets a ``study_id``; ``fitted_spec`` is filled from each trial's stored ``info``, ``changed`` with
+``number + 1``); a read-only one is read as it is (without ``changed``, a reader reads all trials).
 
 :class:`StudyStore` holds the named operations on the trials and the meta table (every write one
 :func:`write_transaction`); :class:`mfgait.study.Study` uses those and holds no SQL.
@@ -55,8 +61,8 @@ from mfgait.study import info_keys
 from mfgait.study.trial import StudyInputError, Trial, TrialState, now_iso
 
 APP_ID = "mfgait-study"
-SCHEMA_VERSION = 3
-READABLE_VERSIONS = ("1", "2", "3")
+SCHEMA_VERSION = 4
+READABLE_VERSIONS = ("1", "2", "3", "4")
 SQLITE_MAGIC = b"SQLite format 3\x00"
 
 _SCHEMA = """
@@ -78,11 +84,25 @@ CREATE TABLE trials (
     user_attrs  TEXT NOT NULL DEFAULT '{}',
     raw         TEXT,
     reason      TEXT,
-    fitted_spec TEXT
+    fitted_spec TEXT,
+    changed     INTEGER NOT NULL DEFAULT 0
 );
 CREATE INDEX trials_state ON trials (state);
 CREATE INDEX trials_fitted ON trials (number) WHERE fitted_spec IS NOT NULL;
+CREATE INDEX trials_changed ON trials (changed);
 """
+#: the columns whose update moves a trial's ``changed`` (every column but ``changed`` itself, so the trigger's own
+#: update does not fire it again)
+_DATA_COLUMNS = ("state, source, params, origin, value, created, started, finished, info, user_attrs, raw, reason, "
+                 "fitted_spec")
+_NEXT_CHANGE = ("UPDATE trials SET changed = (SELECT COALESCE(MAX(changed), 0) + 1 FROM trials) "
+                "WHERE number = NEW.number")
+#: the change counter's triggers (separate statements: a trigger's body holds a ';')
+_TRIGGERS = (
+    f"CREATE TRIGGER IF NOT EXISTS trials_changed_insert AFTER INSERT ON trials BEGIN {_NEXT_CHANGE}; END",
+    f"CREATE TRIGGER IF NOT EXISTS trials_changed_update AFTER UPDATE OF {_DATA_COLUMNS} ON trials "
+    f"BEGIN {_NEXT_CHANGE}; END",
+)
 #: the columns of a version-1 or version-2 ``trials`` table (version 3 added ``fitted_spec``)
 _V2_COLUMNS = "number, state, source, params, origin, value, created, started, finished, info, user_attrs, raw, reason"
 
@@ -133,9 +153,10 @@ def _open_read_only(path: Path, why: str, any_thread: bool = False) -> StudyConn
 
 
 def _migrate(conn: sqlite3.Connection, version: str) -> None:
-    """Upgrade a version-1 or -2 file to the current schema in one transaction: version 1 gets the ``trials``
-    table rebuilt with the ``excluded`` state and a ``study_id``; both get the ``fitted_spec`` column, filled
-    from each trial's ``info`` (a row whose ``info`` is damaged is left NULL: reading it reports the damage)."""
+    """Upgrade a version-1, -2 or -3 file to the current schema in one transaction: version 1 gets the ``trials``
+    table rebuilt with the ``excluded`` state and a ``study_id``; 1 and 2 get the ``fitted_spec`` column, filled
+    from each trial's ``info`` (a row whose ``info`` is damaged is left NULL: reading it reports the damage);
+    all get the ``changed`` column (``number + 1``) and its triggers."""
     if version == str(SCHEMA_VERSION):
         return
     conn.execute("BEGIN IMMEDIATE")
@@ -151,12 +172,19 @@ def _migrate(conn: sqlite3.Connection, version: str) -> None:
             conn.execute("INSERT OR IGNORE INTO meta (key, value) VALUES ('study_id', ?)",
                          (dumps(uuid.uuid4().hex),))
         else:
-            conn.execute("ALTER TABLE trials ADD COLUMN fitted_spec TEXT")
-            conn.execute("CREATE INDEX trials_fitted ON trials (number) WHERE fitted_spec IS NOT NULL")
-        for number, info in conn.execute("SELECT number, info FROM trials").fetchall():
-            spec = _fitted_spec_of(info)
-            if spec is not None:
-                conn.execute("UPDATE trials SET fitted_spec = ? WHERE number = ?", (spec, number))
+            if version == "2":
+                conn.execute("ALTER TABLE trials ADD COLUMN fitted_spec TEXT")
+                conn.execute("CREATE INDEX trials_fitted ON trials (number) WHERE fitted_spec IS NOT NULL")
+            conn.execute("ALTER TABLE trials ADD COLUMN changed INTEGER NOT NULL DEFAULT 0")
+            conn.execute("CREATE INDEX trials_changed ON trials (changed)")
+        if version in ("1", "2"):
+            for number, info in conn.execute("SELECT number, info FROM trials").fetchall():
+                spec = _fitted_spec_of(info)
+                if spec is not None:
+                    conn.execute("UPDATE trials SET fitted_spec = ? WHERE number = ?", (spec, number))
+        conn.execute("UPDATE trials SET changed = number + 1")
+        for trigger in _TRIGGERS:  # after the filling above, which is not a change of any trial
+            conn.execute(trigger)
         conn.execute("UPDATE meta SET value = ? WHERE key = 'schema_version'", (str(SCHEMA_VERSION),))
         conn.execute("COMMIT")
     except BaseException:
@@ -187,6 +215,8 @@ def create_database(path: Path, meta: dict[str, object]) -> sqlite3.Connection:
     try:
         conn = _connect(tmp)
         conn.executescript(_SCHEMA)
+        for trigger in _TRIGGERS:
+            conn.execute(trigger)
         conn.execute("BEGIN IMMEDIATE")
         rows = {"app": APP_ID, "schema_version": str(SCHEMA_VERSION), **{k: dumps(v) for k, v in meta.items()}}
         conn.executemany("INSERT INTO meta (key, value) VALUES (?, ?)", list(rows.items()))
@@ -335,6 +365,8 @@ class StudyStore:
         columns = {r["name"] for r in conn.execute("PRAGMA table_info(trials)")}
         #: a read-only file older than schema 3 has no ``fitted_spec`` column (it is not upgraded)
         self._fitted_column = "fitted_spec" in columns
+        #: a read-only file older than schema 4 has no change counter (:meth:`changes_since` answers None)
+        self._changed_column = "changed" in columns
 
     @property
     def read_only(self) -> str | None:
@@ -365,12 +397,13 @@ class StudyStore:
 
     # ------------------------------------------------------------------ reading trials
     @contextlib.contextmanager
-    def snapshot(self, study_id: str | None) -> Iterator[None]:
-        """Within the block :meth:`trials` answers from one read of all trials (the trials are frozen), for a
-        reader that asks for them several times and wants one consistent view (the dashboard's documents). For
-        reading only: a write inside the block would not be seen by it."""
+    def snapshot(self, study_id: str | None, trials: list[Trial] | None = None) -> Iterator[None]:
+        """Within the block :meth:`trials` answers from one read of all trials (the trials are frozen), or from
+        ``trials`` (all of this study's trials, by number, as a :class:`~mfgait.study.mirror.TrialMirror` holds
+        them), for a reader that asks for them several times and wants one consistent view (the dashboard's
+        documents). For reading only: a write inside the block would not be seen by it."""
         self._snapshot = None
-        self._snapshot = self.trials(study_id)
+        self._snapshot = self.trials(study_id) if trials is None else list(trials)
         try:
             yield
         finally:
@@ -394,6 +427,30 @@ class StudyStore:
             return [Trial.from_row(r, study_id) for r in self.conn.execute(sql, args)]
         except StorageError as exc:
             raise StorageError(f"{self.path}: {exc}; the study file was damaged (edited by hand?)") from None
+
+    def changes_since(self, study_id: str | None, last: int) -> tuple[list[Trial], int, int] | None:
+        """The trials whose ``changed`` is above ``last`` (inserted or updated since the reader saw change
+        ``last``; -1: all), the newest change number and the number of trials, from one read transaction; None
+        for a file without the change counter (a read-only file older than schema 4)."""
+        if not self._changed_column:
+            return None
+        sql = "SELECT * FROM trials WHERE changed > ? ORDER BY number"
+        try:
+            if self.conn.in_transaction:  # inside a caller's transaction: its view is already one read
+                return self._changes(sql, study_id, last)
+            self.conn.execute("BEGIN")  # deferred: a read transaction, so the rows, maximum and count agree
+            try:
+                return self._changes(sql, study_id, last)
+            finally:
+                self.conn.execute("COMMIT")
+        except StorageError as exc:
+            raise StorageError(f"{self.path}: {exc}; the study file was damaged (edited by hand?)") from None
+
+    def _changes(self, sql: str, study_id: str | None, last: int) -> tuple[list[Trial], int, int]:
+        rows = [Trial.from_row(r, study_id) for r in self.conn.execute(sql, (int(last),))]
+        newest, n = self.conn.execute("SELECT (SELECT COALESCE(MAX(changed), 0) FROM trials), "
+                                      "(SELECT COUNT(*) FROM trials)").fetchone()
+        return rows, int(newest), int(n)
 
     def count(self) -> int:
         return int(self.conn.execute("SELECT COUNT(*) FROM trials").fetchone()[0])

@@ -43,6 +43,7 @@ from mfgait.errors import StorageError, TrialStateError
 from mfgait.jsonsafe import to_jsonable as _jsonable
 from mfgait.study import channel, declined, history, info_keys, model_view, settings, storage
 from mfgait.study.history import FALL_MODES, fall_outcome, probe_outcome
+from mfgait.study.mirror import TrialMirror
 from mfgait.study.storage import encode as _check_json
 from mfgait.study.trial import StudyInputError, Trial, TrialState
 from mfgait.study.trial import now_iso as _now
@@ -164,9 +165,21 @@ class Study:
         """SQLite's ``PRAGMA data_version``: it changes when another connection has committed since the last call."""
         return self._store.data_version()
 
-    def snapshot(self) -> Any:
-        """A block in which every read of the trials answers from one read (:meth:`StudyStore.snapshot`)."""
-        return self._store.snapshot(self.study_id)
+    def snapshot(self, mirror: TrialMirror | None = None) -> Any:
+        """A block in which every read of the trials answers from one read (:meth:`StudyStore.snapshot`), or,
+        with ``mirror``, from the trials of that :class:`~mfgait.study.mirror.TrialMirror` as of its last
+        refresh (it must mirror this study)."""
+        if mirror is None:
+            return self._store.snapshot(self.study_id)
+        if mirror.study_id != self.study_id or (not mirror.trials and self._store.count()):
+            raise ValueError(f"{self.path}: the mirror does not hold this study's trials (refresh it first)")
+        return self._store.snapshot(self.study_id, mirror.trials)
+
+    def changes_since(self, last: int) -> tuple[list[Trial], int, int] | None:
+        """The trials inserted or updated after change number ``last`` (-1: all), the newest change number and
+        the number of trials, from one read (:meth:`StudyStore.changes_since`; None for a read-only file older
+        than the change counter). :class:`~mfgait.study.mirror.TrialMirror` keeps the trials up to date with it."""
+        return self._store.changes_since(self.study_id, last)
 
     def __enter__(self) -> Study:
         return self
