@@ -56,12 +56,13 @@ def _counting(monkeypatch, name):
 
 
 def test_polls_between_writes_are_served_from_one_build(db, monkeypatch):
-    rows = _counting(monkeypatch, "trial_rows")
     st = _counting(monkeypatch, "study_state")
-    with _client(_app(db)) as c:
+    app = _app(db)
+    builds = app.dashboard.docs.builds
+    with _client(app) as c:
         first = [c.get("/api/trials").content for _ in range(5)]
         studies = [c.get("/api/study").json() for _ in range(5)]
-        assert len(set(first)) == 1 and rows["n"] == 1
+        assert len(set(first)) == 1 and builds["trials"] == 1
         assert st["n"] == 1 and len({s["n_trials"] for s in studies}) == 1 and all("now" in s for s in studies)
         # 20 clients at once after a write: one build, every answer the new one
         with Study.load(db) as s:
@@ -73,7 +74,7 @@ def test_polls_between_writes_are_served_from_one_build(db, monkeypatch):
         for t in threads:
             t.join()
         assert len(set(out)) == 1 and b"a write from another connection" in out[0]
-        assert rows["n"] == 2  # the one build after the write
+        assert builds["trials"] == 2  # the one build after the write
 
 
 def test_a_write_is_seen_at_the_next_request(db):
@@ -184,3 +185,57 @@ def test_a_snapshot_answers_every_read_of_the_trials_from_one_read(db):
             other.tell(other.ask({"x": 0.5, "y": 0.9}, "sim"), 4.0, user_attrs={"falls": 0})
             assert s.trials == before  # one consistent view for the whole block
         assert len(s.trials) == len(before) + 1
+
+
+def test_a_document_is_not_rebuilt_when_no_trial_changed(db, monkeypatch):
+    """The file touched and its WAL checkpointed by another connection (no trial changed): every document is
+    served as it was, none rebuilt; a change of the stop reason (a setting of the study page) rebuilds."""
+    import sqlite3
+
+    st = _counting(monkeypatch, "study_state")
+    app = _app(db)
+    with _client(app) as c:
+        trials = c.get("/api/trials").content
+        assert c.get("/api/study").json()["n_trials"] == 6
+        assert st["n"] == 1
+        builds = app.dashboard.docs.builds
+        assert builds["trials"] == 1 and builds["study"] == 1
+        con = sqlite3.connect(db)
+        con.execute("PRAGMA wal_checkpoint(TRUNCATE)").fetchone()
+        con.close()
+        os.utime(db)  # a new modification time (a backup tool, a copy back)
+        assert c.get("/api/study").json()["n_trials"] == 6 and st["n"] == 1  # not built again
+        assert c.get("/api/trials").content == trials and builds["trials"] == 1 and builds["study"] == 1
+        with Study.load(db) as s:
+            s._store.record_stop_reason("stopped by the test")
+        assert c.get("/api/study").json()["stop_reason"] == "stopped by the test" and st["n"] == 2
+
+
+def test_after_a_commit_only_the_changed_trials_are_read_and_encoded(tmp_path, monkeypatch):
+    from mfgait.study import Trial
+
+    path = tmp_path / "big.db"
+    with Study.create(path, {"x": (0.0, 1.0), "y": (0.0, 1.0)}, {"sim": 1.0, "real": 3.0}, seed=1) as s:
+        for i in range(60):
+            s.add_trial({"x": i / 60, "y": 0.5}, "sim", 1.0 + i, user_attrs={"falls": 0})
+    app = _app(path)
+    dash = app.dashboard
+    with _client(app) as c:
+        assert len(c.get("/api/trials").json()) == 60 and c.get("/api/study").json()["n_trials"] == 60
+        encoded = dash._rows.encoded
+        with Study.load(path) as s:
+            s.tell(s.ask({"x": 0.5, "y": 0.9}, "sim"), 0.5, user_attrs={"falls": 0})
+            s.annotate(3, "looked at it")
+        calls = {"n": 0}
+        real = Trial.from_row.__func__
+
+        def counted(cls, row, study_id=None):
+            calls["n"] += 1
+            return real(cls, row, study_id)
+
+        monkeypatch.setattr(Trial, "from_row", classmethod(counted))
+        rows = c.get("/api/trials").json()
+        assert c.get("/api/study").json()["n_trials"] == 61
+        assert len(rows) == 61 and rows[3]["notes"][0]["text"] == "looked at it" and rows[60]["value"] == 0.5
+        assert calls["n"] == 2  # trials 60 and 3, once for both documents (not 61 per document)
+        assert dash._rows.encoded - encoded == 2

@@ -2,7 +2,7 @@
 
 Every request opens the study file with :meth:`mfgait.study.Study.load` (its own SQLite connection,
 so the page may be served by the learn process or by another one) and reads or writes through the
-``Study`` API only (the polled documents are built once per version of the file,
+``Study`` API only (the polled documents are built once per change of the study, from the changed trials,
 :mod:`mfgait.dashboard.cache`); every write (an operator's answer, a note) is validated by the study, and a
 refused one answers 400 with the study's message.
 
@@ -47,7 +47,7 @@ from starlette.routing import Mount, Route
 from starlette.staticfiles import StaticFiles
 
 from mfgait.dashboard import state
-from mfgait.dashboard.cache import DocumentCache, StudyVersion, encode
+from mfgait.dashboard.cache import DocumentCache, EncodedRows, encode
 from mfgait.dashboard.guard import guard
 from mfgait.dashboard.model import ModelCache, history_key, predict
 from mfgait.dashboard.video import VideoJobs, output_dir, video_spec
@@ -127,7 +127,8 @@ class Dashboard:
         self.path = Path(study_path)
         self.models = ModelCache(model_wait, learner_grace)
         self.videos = VideoJobs()
-        self.docs = DocumentCache(StudyVersion(self.path), self.study)
+        self.docs = DocumentCache(self.path)
+        self._rows = EncodedRows(state.trial_row)
         self._model_bytes: tuple[dict, bytes] | None = None
 
     @contextlib.contextmanager
@@ -141,7 +142,7 @@ class Dashboard:
             s.close()
 
     # ------------------------------------------------------------------ reads
-    # (built once per version of the study file, mfgait.dashboard.cache, and served as the same bytes)
+    # (built once per change of the study, mfgait.dashboard.cache, and served as the same bytes)
     def _exists(self) -> None:
         if not self.path.exists():
             raise HTTPError(503, f"{self.path}: the study does not exist yet (it is created by `mfgait learn`)")
@@ -155,11 +156,11 @@ class Dashboard:
 
     def api_trials(self, request: Request) -> Response:
         self._exists()
-        return _json_bytes(self.docs.get("trials", lambda s: encode(state.trial_rows(s))))
+        return _json_bytes(self.docs.get("trials", lambda s: self._rows(s.trials)))
 
     def _model(self) -> tuple[dict, Any]:
         self._exists()
-        key = self.docs.get("history", history_key)  # read once per version of the file
+        key = self.docs.get("history", history_key)  # once per change of the study
         return self.models.get_for(key, lambda: Study.load(self.path))
 
     def api_model(self, request: Request) -> Response:
@@ -405,11 +406,12 @@ def create_app(study_path: str | Path, token: str | None = None, host: str = "12
     async def lifespan(app: Any) -> Any:
         yield
         dash.videos.close()
-        dash.docs.version.close()
+        dash.docs.close()
 
     app = Starlette(routes=routes, lifespan=lifespan)
     app.state.dashboard = dash
     guarded = guard(app, host, page_token, token, allow_hosts)
     outer = TokenMiddleware(guarded, token) if token else guarded
     outer.page_token = page_token
+    outer.dashboard = dash  # for tests and benchmarks: its document cache and model cache
     return outer

@@ -1,17 +1,22 @@
-"""The dashboard's documents built once per version of the study file, not once per request.
+"""The dashboard's documents built once per change of the study, from the trials that changed, not once per
+request and not from the whole file.
 
 Every open page polls ``/api/study`` and ``/api/trials`` every 1.5 s and ``/api/model`` at every new trial;
-each document is built from the whole study (every trial read and JSON-decoded, the model and the
-recommendation computed). Between two writes to the study they do not change, so each is built at the first
-request after a write and served as the same bytes until the next one, to any number of clients.
+each document depends on every trial. Between two changes of the study they do not change, so each is built
+at the first request after a change and served as the same bytes until the next one, to any number of clients.
 
-A write is noticed through SQLite itself (:meth:`mfgait.study.Study.data_version`, ``PRAGMA data_version``:
-it changes on a connection whenever another connection, of this process or another, has committed since its
-last call): the server keeps one study open only to ask it (from any thread, under a lock). The cache key is
-that value with the size and modification time of the file and its WAL (which also cover a study opened
-read-only and immutable, whose data_version cannot move). A document is built after its key is taken, so a
-write during the build only makes the next request build it again: a document is never older than a write
-that a request has seen.
+What changed is found in two steps. First, cheaply, whether anything may have been committed: SQLite's
+``PRAGMA data_version`` on one study the server keeps open (:meth:`mfgait.study.Study.data_version`: it changes
+on a connection whenever another connection, of this process or another, has committed since its last call),
+and the size and time of the file and its WAL (which also cover a study opened read-only and immutable). Only
+then are the trials read, and only those inserted or updated since the last look (the file's change counter,
+:class:`mfgait.study.mirror.TrialMirror`): one or two rows per commit of the learner instead of all of them.
+A document is rebuilt only when the trials or the stop reason (the only setting a study changes after its
+creation) really changed: a commit that changed no trial, or a checkpoint of the WAL, rebuilds nothing. The
+trial table is encoded row by row and a row is encoded again only when its trial changed.
+
+The key of a document is taken before it is built, under the same lock, so a document is never older than a
+change that a request has seen. A study file replaced by another (a new inode) is opened afresh.
 """
 
 from __future__ import annotations
@@ -19,11 +24,13 @@ from __future__ import annotations
 import json
 import os
 import threading
+from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from mfgait.study import Study
+from mfgait.study import Study, Trial
+from mfgait.study.mirror import TrialMirror
 
 
 def encode(doc: Any) -> bytes:
@@ -31,13 +38,47 @@ def encode(doc: Any) -> bytes:
     return json.dumps(doc, ensure_ascii=False, allow_nan=False, indent=None, separators=(",", ":")).encode("utf-8")
 
 
-class StudyVersion:
-    """The version of a study file as this process sees it (see the module docstring); thread-safe."""
+class EncodedRows:
+    """A JSON array of one encoded row per trial, each row encoded once per :class:`~mfgait.study.Trial` object
+    (a :class:`TrialMirror` keeps the same object for a trial that did not change)."""
+
+    def __init__(self, row: Callable[[Trial], Any]) -> None:
+        self.row = row
+        self._rows: dict[int, tuple[Trial, bytes]] = {}
+        #: rows encoded in all (for tests: the cost of keeping up)
+        self.encoded = 0
+
+    def __call__(self, trials: list[Trial]) -> bytes:
+        out = []
+        for t in trials:
+            hit = self._rows.get(t.number)
+            if hit is None or hit[0] is not t:
+                hit = (t, encode(self.row(t)))
+                self._rows[t.number] = hit
+                self.encoded += 1
+            out.append(hit[1])
+        if len(self._rows) > len(trials):  # a replaced study with fewer trials
+            keep = {t.number for t in trials}
+            self._rows = {n: r for n, r in self._rows.items() if n in keep}
+        return b"[" + b",".join(out) + b"]"
+
+
+class DocumentCache:
+    """Named documents of one study, each built by ``build(study)`` once per change of the study (see the
+    module docstring); the study handed to ``build`` answers every read of the trials from the mirror. Thread-safe:
+    one lock for the probe, the mirror and the builds (each build is now a few milliseconds)."""
 
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
         self._lock = threading.Lock()
-        self._probe: Study | None = None
+        self._study: Study | None = None
+        self._ident: tuple | None = None
+        self._seen: tuple | None = None
+        self._stop_reason: str | None = None
+        self.mirror = TrialMirror()
+        self._docs: dict[str, tuple[tuple, Any]] = {}
+        #: builds per document name (for tests and the load benchmark)
+        self.builds: Counter[str] = Counter()
 
     def _files(self) -> tuple:
         out = []
@@ -49,40 +90,45 @@ class StudyVersion:
                 out.append(None)
         return tuple(out)
 
+    def _probe(self) -> Study:
+        st = os.stat(self.path)
+        ident = (st.st_dev, st.st_ino)
+        if self._study is None or ident != self._ident:
+            if self._study is not None:
+                self._study.close()
+                self._study = None
+            self._study = Study.load(self.path, any_thread=True)
+            self._ident, self._seen = ident, None
+        return self._study
+
+    def _key(self) -> tuple[Study, tuple]:
+        s = self._probe()
+        seen = (s.data_version(), self._files())
+        if seen != self._seen:  # something may have been committed: read what changed
+            self.mirror.refresh(s)
+            self._stop_reason = s.stop_reason
+            self._seen = seen
+        return s, (self._ident, self.mirror.version, self._stop_reason)
+
     def current(self) -> tuple:
-        """A key that changes whenever the study file may have changed since the last call."""
+        """A key that changes exactly when the study's trials or its stop reason changed since the last call."""
         with self._lock:
-            if self._probe is None:  # opened first: the first connection to the file makes its WAL
-                self._probe = Study.load(self.path, any_thread=True)
-            return self._probe.data_version(), self._files()
-
-    def close(self) -> None:
-        with self._lock:
-            if self._probe is not None:
-                self._probe.close()
-                self._probe = None
-
-
-class DocumentCache:
-    """Named documents of one study, each built by ``build(study)`` once per :class:`StudyVersion` key. Builds of
-    one name run one at a time (the other requests wait for that build instead of repeating it)."""
-
-    def __init__(self, version: StudyVersion, open_study: Callable[[], Any]) -> None:
-        self.version = version
-        self._open = open_study
-        self._locks: dict[str, threading.Lock] = {}
-        self._guard = threading.Lock()
-        self._docs: dict[str, tuple[tuple, Any]] = {}
+            return self._key()[1]
 
     def get(self, name: str, build: Callable[[Study], Any]) -> Any:
-        with self._guard:
-            lock = self._locks.setdefault(name, threading.Lock())
-        with lock:
-            key = self.version.current()
+        with self._lock:
+            s, key = self._key()
             hit = self._docs.get(name)
             if hit is not None and hit[0] == key:
                 return hit[1]
-            with self._open() as s, s.snapshot():  # one read of the trials per build
+            with s.snapshot(self.mirror):
                 value = build(s)
+            self.builds[name] += 1
             self._docs[name] = (key, value)
             return value
+
+    def close(self) -> None:
+        with self._lock:
+            if self._study is not None:
+                self._study.close()
+                self._study = None

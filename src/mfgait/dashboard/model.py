@@ -30,6 +30,7 @@ import numpy as np
 from mfgait.bo.cost_transform import BAND_LEVEL, band_of_moments
 from mfgait.jsonsafe import to_jsonable
 from mfgait.study import Study, info_keys
+from mfgait.study.mirror import TrialMirror
 from mfgait.study.model_view import ModelView, proposal_now
 
 GRID = 41  # points per axis of the 2-D posterior (41 x 41 = 1681 predictions: a few ms)
@@ -162,6 +163,8 @@ class ModelCache:
         self._building = False
         self._next_start = 0.0
         self._done = threading.Condition(self._lock)
+        #: the trials as of the last build, brought up to date from the changed rows only (one build at a time)
+        self._mirror = TrialMirror()
 
     def _build(self, open_study: Any) -> None:
         with contextlib.suppress(OSError, AttributeError):
@@ -173,11 +176,13 @@ class ModelCache:
         try:
             if self.learner_grace > 0:
                 self._await_proposal(open_study)
-            with open_study() as s, s.snapshot():  # one read of the trials for the whole view
-                key = history_key(s)
-                t0 = time.monotonic()
-                value = model_view(s)
-                took = time.monotonic() - t0
+            with open_study() as s:
+                self._mirror.refresh(s)  # the trials changed since the last build only
+                with s.snapshot(self._mirror):  # every read of the trials for the whole view from the mirror
+                    key = history_key(s)
+                    t0 = time.monotonic()
+                    value = model_view(s)
+                    took = time.monotonic() - t0
         except Exception as exc:  # noqa: BLE001 - shown to the page as the reason
             value = (to_jsonable({"kind": "none", "reason": f"the model cannot be built: {exc}"}), None)
         with self._done:
@@ -192,10 +197,11 @@ class ModelCache:
         with open_study() as s:
             seen = None
             while time.monotonic() < deadline:
-                version = s.data_version()  # a PRAGMA: the trials are read again only after a commit
+                version = s.data_version()  # a PRAGMA: the changed trials are read only after a commit
                 if version != seen:
                     seen = version
-                    if proposal_now(s.trials) is not None:
+                    self._mirror.refresh(s)
+                    if proposal_now(self._mirror.trials) is not None:
                         return
                 time.sleep(poll)
 
