@@ -60,6 +60,10 @@ def _check_child(proc: subprocess.Popen, out: Path) -> int:
     url, pid = _dashboard(proc, out)
     assert pid != proc.pid
     assert os.getpriority(os.PRIO_PROCESS, pid) > os.getpriority(os.PRIO_PROCESS, proc.pid)
+    assert os.getpriority(os.PRIO_PROCESS, pid) == 19
+    # its BLAS and OpenMP libraries start with one thread (mfgait.dashboard.priority)
+    environ = dict(kv.split(b"=", 1) for kv in Path(f"/proc/{pid}/environ").read_bytes().split(b"\0") if b"=" in kv)
+    assert environ[b"OPENBLAS_NUM_THREADS"] == b"1" and environ[b"OMP_NUM_THREADS"] == b"1"
     with urllib.request.urlopen(url, timeout=30) as r:  # the page (the API is 503 until learn makes the study)
         assert r.status == 200
     return pid

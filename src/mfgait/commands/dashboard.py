@@ -31,6 +31,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("study", type=Path, help="study database, e.g. runs/foot2d-mfes.db")
     add_server_options(p, "TCP port")
+    from mfgait.dashboard.priority import DEFAULT
+
+    p.add_argument("--niceness", type=int, default=DEFAULT.niceness,
+                   help=f"serve at this CPU niceness, 0..19 (default {DEFAULT.niceness}, the lowest priority: a "
+                   "display must not slow a learner that writes the study; 0: normal). BLAS runs one thread")
     p.set_defaults(func=run)
 
 
@@ -45,15 +50,18 @@ def require_stack() -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from mfgait.dashboard.priority import DEFAULT, ServerPriority
     from mfgait.dashboard.server import check_port, new_page_token, resolve_token, serve, url_of
     from mfgait.study import Study
 
     require_stack()
     port = check_port(args.port)
+    priority = ServerPriority(niceness=args.niceness, blas_threads=DEFAULT.blas_threads)
     token = resolve_token(args.host, args.token)
     Study.load(args.study).close()  # a missing, foreign or corrupt file is refused here, with its message
     page_token = new_page_token()
-    print(f"dashboard of {args.study}: {url_of(args.host, port, token)}  (Ctrl-C stops)", flush=True)
+    nice = priority.apply()["niceness"]
+    print(f"dashboard of {args.study}: {url_of(args.host, port, token)}  (nice {nice}; Ctrl-C stops)", flush=True)
     print(page_token_note(page_token, token), flush=True)
     serve(args.study, args.host, port, token, page_token, tuple(args.allow_host))
     return 0

@@ -1,14 +1,15 @@
 """The dashboard of ``mfgait learn --dashboard`` as its own low-priority process.
 
 The learner starts ``python -m mfgait.dashboard.process`` (:class:`DashboardProcess`). The child lowers its
-priority (nice 19) and serves the study with :class:`mfgait.dashboard.server.BackgroundServer`, the same app
-as ``mfgait dashboard STUDY``: it reads and writes the study only through the SQLite file, and the operator
-channel and the presence file ``STUDY.db-dashboard.PID`` work across processes. Once it listens it writes one
-JSON line ``{"url": ..., "page_token": ...}`` to its standard output (``{"error": ...}`` if it cannot), then
-serves until its standard input ends or it gets SIGTERM/SIGINT. The learner holds the other end of that
-pipe: however the learner ends (normal exit, Ctrl-C, abort, error, even SIGKILL) the pipe closes and the
-child stops, so no dashboard outlives its learner. Request handling and the model-view builds then compete
-with the proposals neither for the learner's GIL nor, at nice 19, for its CPU.
+priority (nice 19) and its BLAS threads to one (:mod:`mfgait.dashboard.priority`) and serves the study with
+:class:`mfgait.dashboard.server.BackgroundServer`, the same app as ``mfgait dashboard STUDY``: it reads and
+writes the study only through the SQLite file, and the operator channel and the presence file
+``STUDY.db-dashboard.PID`` work across processes. Once it listens it writes one JSON line
+``{"url": ..., "page_token": ...}`` to its standard output (``{"error": ...}`` if it cannot), then serves
+until its standard input ends or it gets SIGTERM/SIGINT. The learner holds the other end of that pipe:
+however the learner ends (normal exit, Ctrl-C, abort, error, even SIGKILL) the pipe closes and the child
+stops, so no dashboard outlives its learner. Request handling and the model-view builds then compete with
+the proposals neither for the learner's GIL nor, at nice 19, for its CPU.
 """
 
 from __future__ import annotations
@@ -23,9 +24,10 @@ import sys
 import time
 from pathlib import Path
 
+from mfgait.dashboard.priority import DEFAULT as PRIORITY
 from mfgait.errors import ConfigError
 
-NICENESS = 19
+NICENESS = PRIORITY.niceness
 #: how long the child's model view of a new history first waits for the learner's proposal from it (seconds):
 #: well above a proposal's time on a 1000-trial study (about 6 s on a 2-core machine)
 LEARNER_GRACE = 60.0
@@ -46,10 +48,10 @@ class DashboardProcess:
         from mfgait import interrupts
 
         cmd = [sys.executable, "-m", "mfgait.dashboard.process", str(self.study_path), "--host", self.host,
-               "--port", str(self.port), "--learner-grace", str(LEARNER_GRACE)]
+               "--port", str(self.port), "--learner-grace", str(LEARNER_GRACE), "--niceness", str(NICENESS)]
         for h in self.allow_hosts:
             cmd += ["--allow-host", h]
-        env = dict(os.environ)
+        env = dict(os.environ, **PRIORITY.env())  # one BLAS thread from the start
         if self.token:
             env["MFGAIT_DASHBOARD_TOKEN"] = self.token  # not on the command line, where `ps` shows it
         # its own session: a Ctrl-C in the terminal reaches the learner only, which stops the child itself
@@ -125,13 +127,6 @@ class DashboardProcess:
                     pass
 
 
-def _lower_priority() -> None:
-    try:
-        os.setpriority(os.PRIO_PROCESS, 0, NICENESS)
-    except (OSError, AttributeError):  # not permitted or not POSIX: serve at normal priority
-        pass
-
-
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m mfgait.dashboard.process")
     p.add_argument("study", type=Path)
@@ -139,8 +134,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--port", type=int, required=True)
     p.add_argument("--allow-host", action="append", default=[])
     p.add_argument("--learner-grace", type=float, default=0.0)
+    p.add_argument("--niceness", type=int, default=NICENESS)
     args = p.parse_args(argv)
-    _lower_priority()
+    from mfgait.dashboard.priority import ServerPriority
+
+    ServerPriority(niceness=args.niceness, blas_threads=PRIORITY.blas_threads).apply()
     stopping = {"now": False}
 
     def on_signal(signum: int, frame: object) -> None:
