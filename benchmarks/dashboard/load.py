@@ -9,14 +9,19 @@
    ``GET /api/trials`` every ``--interval`` seconds (the page's 1.5 s; 0: as fast as they can), and
    ``GET /api/model`` when the study has a new trial (as the page does; ``--model-every-poll`` to fetch it
    at every poll). They stop by themselves when learn ends, or after ``--max-seconds``.
+4. With ``--rounds R`` (default 1) steps 2 and 3 alternate R times (no client, clients, no client, ...), each
+   phase ``--proposals`` proposals, so that each loaded phase has a no-client phase next to it at nearly the
+   same study size and machine load: the learner's time per proposal drifts with both.
 
 Only 127.0.0.1 is used. The JSON (``--out``/load.json) has per endpoint: requests, errors, requests per second,
 latency p50/p95/max; the clients' own CPU seconds (they parse every JSON reply, as a page does); the
 learner's seconds per proposal (``seconds_propose`` stored with each trial) without
-and with the clients; the load average before and after. Run it on a quiet machine for a figure to quote
-(a loaded machine's numbers say so: the load average is in the output).
+and with the clients, per phase and pooled; the CPU seconds of the dashboard's process (the child of
+``learn --dashboard``) per loaded phase; the load average before and after each phase. Run it on a quiet
+machine for a figure to quote (a loaded machine's numbers say so: the load average is in the output).
 
-    python benchmarks/dashboard/load.py --out runs/dashboard-load [--trials 1000] [--clients 20] [--proposals 5]
+    python benchmarks/dashboard/load.py --out runs/dashboard-load [--trials 1000] [--clients 20] [--proposals 5] \
+        [--rounds 1]
 """
 
 from __future__ import annotations
@@ -76,11 +81,11 @@ def learn_until(cfg: Path, db: Path, log: Path, told: int) -> None:
         raise SystemExit(f"mfgait learn failed: {log.read_text()[-2000:]}")
 
 
-def build_study(out: Path, n: int, proposals: int) -> tuple[Path, Path]:
+def build_study(out: Path, n: int, proposals: int, rounds: int = 1) -> tuple[Path, Path]:
     """The config and a study of ``n`` evaluated trials (a Sobol sequence over the box, every fifth one real),
     costed as learn costs them (the toy runner's outcomes through ``mfgait.experiment.costing``, the values
     and user attributes learn stores) and added with ``Study.add_trial``; its stop rule ends learning after
-    ``2 * proposals`` further trials (the two timed phases). (Learning the ``n`` trials with ``mfgait learn``
+    ``2 * rounds * proposals`` further trials (the timed phases). (Learning the ``n`` trials with ``mfgait learn``
     itself would take hours: its loop rereads the study at every trial.)"""
     from scipy.stats import qmc
 
@@ -91,7 +96,7 @@ def build_study(out: Path, n: int, proposals: int) -> tuple[Path, Path]:
     from mfgait.experiment.toy import toy_config, toy_runner
 
     cfg_path = out / "load.toml"
-    cfg_path.write_text(toy_config("load", n + 2 * proposals))
+    cfg_path.write_text(toy_config("load", n + 2 * rounds * proposals))
     db = out / "load.db"
     for p in out.glob("load.db*"):
         p.unlink()
@@ -114,12 +119,13 @@ def build_study(out: Path, n: int, proposals: int) -> tuple[Path, Path]:
     return cfg_path, db
 
 
-def proposal_seconds(db: Path, after: int) -> list[float]:
+def proposal_seconds_between(db: Path, first: int, end: int) -> list[float]:
+    """``seconds_propose`` of the trials numbered ``first`` .. ``end - 1`` that stored one."""
     from mfgait.study import Study
 
     with Study.load(db) as s:
         return [float(t.info["seconds_propose"]) for t in s.trials
-                if t.number >= after and t.info.get("seconds_propose") is not None]
+                if first <= t.number < end and t.info.get("seconds_propose") is not None]
 
 
 class Client(threading.Thread):
@@ -189,17 +195,27 @@ def _cpu_self() -> float:
     return r.ru_utime + r.ru_stime
 
 
+def _cpu_of(pid: int) -> float | None:
+    """The CPU seconds (user + system) of process ``pid`` so far, from /proc (None when it is gone)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def run_clients(cfg: Path, db: Path, out: Path, clients: int, interval: float, max_seconds: float,
-                model_every_poll: bool) -> dict:
-    """``mfgait learn --dashboard`` to the end of the study's budget, with the clients polling meanwhile."""
-    log = out / "learn-dashboard.log"
+                model_every_poll: bool, told: int | None = None, log_name: str = "learn-dashboard.log") -> dict:
+    """``mfgait learn --dashboard`` to the end of the study's budget (or until the study has ``told`` evaluated
+    trials, then stopped as Ctrl-C does), with the clients polling meanwhile."""
+    log = out / log_name
     proc = _learn(cfg, db, log, dashboard=True)
     t0 = time.monotonic()
-    port = None
+    port = child = None
     while port is None:
-        m = re.search(r"dashboard: http://127\.0\.0\.1:(\d+)/", log.read_text())
+        m = re.search(r"dashboard: http://127\.0\.0\.1:(\d+)/ \(process (\d+)", log.read_text())
         if m:
-            port = int(m.group(1))
+            port, child = int(m.group(1)), int(m.group(2))
         elif proc.poll() is not None or time.monotonic() - t0 > 120:
             proc.kill()
             raise SystemExit(f"the dashboard did not start: {log.read_text()[-2000:]}")
@@ -215,9 +231,17 @@ def run_clients(cfg: Path, db: Path, out: Path, clients: int, interval: float, m
     for c in pool:
         c.start()
     # the clients stop when learn says it stopped (its summary), before it closes the server
+    child_cpu = _cpu_of(child)
     while proc.poll() is None and not ended() and time.perf_counter() - t_start < max_seconds:
+        if told is not None and _n_told(db) >= told:
+            break
+        child_cpu = _cpu_of(child) or child_cpu
         time.sleep(0.25)
+    child_cpu = _cpu_of(child) or child_cpu
     stop.set()
+    interrupted = told is not None and proc.poll() is None and not ended()
+    if interrupted:
+        proc.send_signal(signal.SIGINT)  # as Ctrl-C: the pending trial stays for the next phase
     try:
         proc.wait(timeout=120)
     except subprocess.TimeoutExpired:
@@ -234,8 +258,29 @@ def run_clients(cfg: Path, db: Path, out: Path, clients: int, interval: float, m
         per[e] = {"requests": len(xs) + len(errs), "errors": len(errs), "error_examples": errs[:3],
                   "requests_per_s": (len(xs) + len(errs)) / wall if wall > 0 else None,
                   "p50_s": _pct(xs, 0.5), "p95_s": _pct(xs, 0.95), "max_s": max(xs) if xs else None}
-    return {"port": port, "seconds": wall, "clients_cpu_seconds": clients_cpu, "learn_exit": proc.returncode,
-            "endpoints": per}
+    samples = {e: [x for c in pool for x in c.samples[e]] for e in ENDPOINTS}
+    return {"port": port, "seconds": wall, "clients_cpu_seconds": clients_cpu, "dashboard_cpu_seconds": child_cpu,
+            "learn_exit": proc.returncode, "learn_ok": proc.returncode == 0 or interrupted, "endpoints": per,
+            "_samples": samples}
+
+
+def _pooled(phases: list[dict]) -> dict:
+    """The endpoints' figures over all loaded phases."""
+    wall = sum(ph["seconds"] for ph in phases)
+    out = {}
+    for e in ENDPOINTS:
+        xs = [x for ph in phases for x in ph["_samples"][e]]
+        n = sum(ph["endpoints"][e]["requests"] for ph in phases)
+        errs = sum(ph["endpoints"][e]["errors"] for ph in phases)
+        out[e] = {"requests": n, "errors": errs,
+                  "error_examples": [x for ph in phases for x in ph["endpoints"][e]["error_examples"]][:3],
+                  "requests_per_s": n / wall if wall > 0 else None, "p50_s": _pct(xs, 0.5), "p95_s": _pct(xs, 0.95),
+                  "max_s": max(xs) if xs else None}
+    return out
+
+
+def _median(xs: list[float]) -> float | None:
+    return statistics.median(xs) if xs else None
 
 
 def main() -> int:
@@ -243,52 +288,88 @@ def main() -> int:
     ap.add_argument("--out", required=True, type=Path, help="folder for the study, logs and load.json")
     ap.add_argument("--trials", type=int, default=1000, help="trials in the study before the timed proposals")
     ap.add_argument("--clients", type=int, default=20)
-    ap.add_argument("--proposals", type=int, default=5, help="learner proposals timed without and with clients")
+    ap.add_argument("--proposals", type=int, default=5, help="learner proposals timed per phase")
+    ap.add_argument("--rounds", type=int, default=1, help="no-client and client phases, alternated, this many times")
     ap.add_argument("--interval", type=float, default=1.5, help="seconds between a client's polls (0: flat out)")
     ap.add_argument("--model-every-poll", action="store_true", help="fetch /api/model at every poll")
-    ap.add_argument("--max-seconds", type=float, default=1800.0, help="stop the loaded phase after this long")
+    ap.add_argument("--max-seconds", type=float, default=1800.0, help="stop a loaded phase after this long")
     args = ap.parse_args()
+    if args.rounds < 1 or args.proposals < 1:
+        ap.error("--rounds and --proposals must be at least 1")
     args.out.mkdir(parents=True, exist_ok=True)
     sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "src"))
     from mfgait.study import Study
 
     load_before = os.getloadavg()
     t0 = time.perf_counter()
-    db = args.out / "load.db"
-    cfg = args.out / "load.toml"
-    cfg, db = build_study(args.out, args.trials, args.proposals)
+    cfg, db = build_study(args.out, args.trials, args.proposals, args.rounds)
     with Study.load(db) as s:
         n0 = len(s.trials)
     build_s = time.perf_counter() - t0
-    # the baseline: proposals with no client
-    learn_until(cfg, db, args.out / "learn-quiet.log", args.trials + args.proposals)
-    with Study.load(db) as s:
-        n1 = len(s.trials)
-    quiet = proposal_seconds(db, n0)
-    loaded = run_clients(cfg, db, args.out, args.clients, args.interval, args.max_seconds, args.model_every_poll)
-    busy = proposal_seconds(db, n1)
+    rounds, loaded_phases = [], []
+    for r in range(args.rounds):
+        last = r == args.rounds - 1
+        tag = "" if args.rounds == 1 else f"-{r + 1}"
+        base = args.trials + 2 * r * args.proposals
+        la0 = os.getloadavg()
+        with Study.load(db) as s:
+            a = len(s.trials)
+        learn_until(cfg, db, args.out / f"learn-quiet{tag}.log", base + args.proposals)  # no client
+        with Study.load(db) as s:
+            b = len(s.trials)
+        la1 = os.getloadavg()
+        ph = run_clients(cfg, db, args.out, args.clients, args.interval, args.max_seconds, args.model_every_poll,
+                         None if last else base + 2 * args.proposals, f"learn-dashboard{tag}.log")
+        with Study.load(db) as s:
+            c = len(s.trials)
+        quiet = proposal_seconds_between(db, a, b)
+        busy = proposal_seconds_between(db, b, c)
+        loaded_phases.append(ph)
+        rounds.append({"no_clients": quiet, "with_clients": busy, "median_no_clients": _median(quiet),
+                       "median_with_clients": _median(busy),
+                       "ratio": _median(busy) / _median(quiet) if quiet and busy else None,
+                       "dashboard_cpu_seconds": ph["dashboard_cpu_seconds"], "loaded_seconds": ph["seconds"],
+                       "clients_cpu_seconds": ph["clients_cpu_seconds"], "learn_exit": ph["learn_exit"],
+                       "loadavg_before_quiet": la0, "loadavg_before_loaded": la1, "loadavg_after": os.getloadavg()})
+    quiet = [x for rd in rounds for x in rd["no_clients"]]
+    busy = [x for rd in rounds for x in rd["with_clients"]]
+    q_meds = [rd["median_no_clients"] for rd in rounds if rd["median_no_clients"] is not None]
+    endpoints = _pooled(loaded_phases)
+    wall = sum(ph["seconds"] for ph in loaded_phases)
     doc = {
-        "trials_before": n0, "clients": args.clients, "interval_s": args.interval,
-        "model_every_poll": args.model_every_poll, "build_seconds": build_s,
+        "trials_before": n0, "clients": args.clients, "interval_s": args.interval, "rounds": args.rounds,
+        "proposals_per_phase": args.proposals, "model_every_poll": args.model_every_poll, "build_seconds": build_s,
         "propose_seconds_no_clients": quiet, "propose_seconds_with_clients": busy,
-        "propose_median_no_clients": statistics.median(quiet) if quiet else None,
-        "propose_median_with_clients": statistics.median(busy) if busy else None,
-        **loaded, "loadavg_before": load_before, "loadavg_after": os.getloadavg(), "cpus": os.cpu_count(),
+        "propose_median_no_clients": _median(quiet), "propose_median_with_clients": _median(busy),
+        "ratio_pooled": _median(busy) / _median(quiet) if quiet and busy else None,
+        "ratio_median_of_rounds": _median([rd["ratio"] for rd in rounds if rd["ratio"] is not None]),
+        "no_client_spread": (max(q_meds) - min(q_meds)) / statistics.median(q_meds) if len(q_meds) > 1 else None,
+        "per_round": rounds, "seconds": wall,
+        "clients_cpu_seconds": sum(ph["clients_cpu_seconds"] for ph in loaded_phases),
+        "dashboard_cpu_seconds": sum(ph["dashboard_cpu_seconds"] or 0.0 for ph in loaded_phases),
+        "learn_exit": [ph["learn_exit"] for ph in loaded_phases], "endpoints": endpoints,
+        "loadavg_before": load_before, "loadavg_after": os.getloadavg(), "cpus": os.cpu_count(),
         "python": sys.version.split()[0],
     }
     (args.out / "load.json").write_text(json.dumps(doc, indent=1))
-    print(f"{n0} trials, {args.clients} clients every {args.interval:g} s, {loaded['seconds']:.0f} s "
-          f"(load average {load_before[0]:.1f} -> {doc['loadavg_after'][0]:.1f} on {os.cpu_count()} CPUs; the clients "
-          f"used {loaded['clients_cpu_seconds']:.0f} s of CPU)")
-    for e, r in loaded["endpoints"].items():
+    print(f"{n0} trials, {args.clients} clients every {args.interval:g} s, {args.rounds} round(s), {wall:.0f} s "
+          f"loaded (load average {load_before[0]:.1f} -> {doc['loadavg_after'][0]:.1f} on {os.cpu_count()} CPUs; the "
+          f"clients used {doc['clients_cpu_seconds']:.0f} s of CPU, the dashboard process "
+          f"{doc['dashboard_cpu_seconds']:.1f} s)")
+    for e, r in endpoints.items():
         p50 = "-" if r["p50_s"] is None else f"{r['p50_s'] * 1000:.0f} ms"
         p95 = "-" if r["p95_s"] is None else f"{r['p95_s'] * 1000:.0f} ms"
-        print(f"  {e:<12} {r['requests']:6d} requests  {r['errors']} errors  {r['requests_per_s']:.1f}/s  "
-              f"p50 {p50}  p95 {p95}")
+        rate = 0.0 if r["requests_per_s"] is None else r["requests_per_s"]
+        print(f"  {e:<12} {r['requests']:6d} requests  {r['errors']} errors  {rate:.1f}/s  p50 {p50}  p95 {p95}")
+    for i, rd in enumerate(rounds, 1):
+        print(f"  round {i}: median s per proposal {rd['median_no_clients']} without clients, "
+              f"{rd['median_with_clients']} with (ratio {rd['ratio']}); dashboard CPU {rd['dashboard_cpu_seconds']} s")
     print(f"  learner: median seconds per proposal {doc['propose_median_no_clients']} without clients, "
-          f"{doc['propose_median_with_clients']} with (per proposal: {quiet} / {busy})")
+          f"{doc['propose_median_with_clients']} with (pooled ratio {doc['ratio_pooled']}, median of rounds' ratios "
+          f"{doc['ratio_median_of_rounds']}, spread of the no-client medians {doc['no_client_spread']})")
     print(f"  -> {args.out / 'load.json'}")
-    return 0 if all(r["errors"] == 0 for r in loaded["endpoints"].values()) and loaded["learn_exit"] == 0 else 1
+    ok = all(r["errors"] == 0 for r in endpoints.values()) and all(ph["learn_ok"] for ph in loaded_phases)
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":
