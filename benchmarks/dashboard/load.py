@@ -8,7 +8,8 @@
    keep-alive connection each, like a browser tab) poll what the page polls: ``GET /api/study`` and
    ``GET /api/trials`` every ``--interval`` seconds (the page's 1.5 s; 0: as fast as they can), and
    ``GET /api/model`` when the study has a new trial (as the page does; ``--model-every-poll`` to fetch it
-   at every poll). They stop by themselves when learn ends, or after ``--max-seconds``.
+   at every poll). They stop by themselves when learn ends, or after ``--max-seconds``. They run in this
+   process, at its priority (``--clients-niceness 19``: below the learner, as browsers on another machine).
 4. With ``--rounds R`` (default 1) steps 2 and 3 alternate R times (no client, clients, no client, ...), each
    phase ``--proposals`` proposals, so that each loaded phase has a no-client phase next to it at nearly the
    same study size and machine load: the learner's time per proposal drifts with both.
@@ -62,10 +63,16 @@ def _learn(cfg: Path, db: Path, log: Path, dashboard: bool = False) -> subproces
 
 
 def _n_told(db: Path) -> int:
-    from mfgait.study import Study
+    """The evaluated trials (complete or excluded) so far: one COUNT on a read-only connection, the same cheap
+    poll in every phase (reading the study through ``Study`` would decode all 1000 trials at every poll)."""
+    import sqlite3
+    import urllib.parse
 
-    with Study.load(db) as s:
-        return len(s.spent_trials())
+    con = sqlite3.connect("file:" + urllib.parse.quote(str(db.resolve())) + "?mode=ro", uri=True, timeout=30)
+    try:
+        return int(con.execute("SELECT COUNT(*) FROM trials WHERE state IN ('complete', 'excluded')").fetchone()[0])
+    finally:
+        con.close()
 
 
 def learn_until(cfg: Path, db: Path, log: Path, told: int) -> None:
@@ -132,8 +139,9 @@ class Client(threading.Thread):
     """One browser tab: polls /api/study and /api/trials, and /api/model when the study has a new trial."""
 
     def __init__(self, port: int, interval: float, stop: threading.Event, model_every_poll: bool,
-                 ended: Callable[[], bool]) -> None:
+                 ended: Callable[[], bool], niceness: int = 0) -> None:
         super().__init__(daemon=True)
+        self.niceness = niceness
         self.port, self.interval, self.stop, self.model_every_poll = port, interval, stop, model_every_poll
         self.ended = ended
         self.samples: dict[str, list[float]] = {e: [] for e in ENDPOINTS}
@@ -165,6 +173,9 @@ class Client(threading.Thread):
             return None
 
     def run(self) -> None:
+        if self.niceness:  # this thread only (Linux): the clients stand for browsers, maybe on another machine
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(),
+                           max(self.niceness, os.getpriority(os.PRIO_PROCESS, 0)))
         key = None
         while not self.stop.is_set():
             t0 = time.perf_counter()
@@ -205,7 +216,8 @@ def _cpu_of(pid: int) -> float | None:
 
 
 def run_clients(cfg: Path, db: Path, out: Path, clients: int, interval: float, max_seconds: float,
-                model_every_poll: bool, told: int | None = None, log_name: str = "learn-dashboard.log") -> dict:
+                model_every_poll: bool, told: int | None = None, log_name: str = "learn-dashboard.log",
+                clients_niceness: int = 0) -> dict:
     """``mfgait learn --dashboard`` to the end of the study's budget (or until the study has ``told`` evaluated
     trials, then stopped as Ctrl-C does), with the clients polling meanwhile."""
     log = out / log_name
@@ -225,7 +237,7 @@ def run_clients(cfg: Path, db: Path, out: Path, clients: int, interval: float, m
     def ended() -> bool:
         return "\nstopped:" in log.read_text()
 
-    pool = [Client(port, interval, stop, model_every_poll, ended) for _ in range(clients)]
+    pool = [Client(port, interval, stop, model_every_poll, ended, clients_niceness) for _ in range(clients)]
     t_start = time.perf_counter()
     cpu_start = _cpu_self()
     for c in pool:
@@ -236,7 +248,7 @@ def run_clients(cfg: Path, db: Path, out: Path, clients: int, interval: float, m
         if told is not None and _n_told(db) >= told:
             break
         child_cpu = _cpu_of(child) or child_cpu
-        time.sleep(0.25)
+        time.sleep(0.5)  # the no-client phase's cadence (learn_until)
     child_cpu = _cpu_of(child) or child_cpu
     stop.set()
     interrupted = told is not None and proc.poll() is None and not ended()
@@ -293,6 +305,9 @@ def main() -> int:
     ap.add_argument("--interval", type=float, default=1.5, help="seconds between a client's polls (0: flat out)")
     ap.add_argument("--model-every-poll", action="store_true", help="fetch /api/model at every poll")
     ap.add_argument("--max-seconds", type=float, default=1800.0, help="stop a loaded phase after this long")
+    ap.add_argument("--clients-niceness", type=int, default=0,
+                    help="run the client threads at this niceness (default 0: this process's own); 19 separates "
+                    "the server's cost from the clients' own CPU (browsers on another machine)")
     args = ap.parse_args()
     if args.rounds < 1 or args.proposals < 1:
         ap.error("--rounds and --proposals must be at least 1")
@@ -319,7 +334,8 @@ def main() -> int:
             b = len(s.trials)
         la1 = os.getloadavg()
         ph = run_clients(cfg, db, args.out, args.clients, args.interval, args.max_seconds, args.model_every_poll,
-                         None if last else base + 2 * args.proposals, f"learn-dashboard{tag}.log")
+                         None if last else base + 2 * args.proposals, f"learn-dashboard{tag}.log",
+                         args.clients_niceness)
         with Study.load(db) as s:
             c = len(s.trials)
         quiet = proposal_seconds_between(db, a, b)
@@ -338,6 +354,7 @@ def main() -> int:
     wall = sum(ph["seconds"] for ph in loaded_phases)
     doc = {
         "trials_before": n0, "clients": args.clients, "interval_s": args.interval, "rounds": args.rounds,
+        "clients_niceness": args.clients_niceness, "niceness": os.getpriority(os.PRIO_PROCESS, 0),
         "proposals_per_phase": args.proposals, "model_every_poll": args.model_every_poll, "build_seconds": build_s,
         "propose_seconds_no_clients": quiet, "propose_seconds_with_clients": busy,
         "propose_median_no_clients": _median(quiet), "propose_median_with_clients": _median(busy),
