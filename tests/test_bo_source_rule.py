@@ -125,3 +125,28 @@ def test_rule_sends_the_robot_to_the_real_argmax() -> None:
         x_t = np.asarray(p.info["source_rule"]["x_t"])
         assert p.info["dH_selected"] == pytest.approx(p.info["dH"]["real"])
         assert not np.allclose(p.x, x_t)
+
+
+def test_target_rule_tests_the_simulation_where_the_real_trial_would_go() -> None:
+    """Rule "target": MF-GP-UCB's fidelity test at the target fidelity's point. When (4.21) picks a simulation
+    that the threshold still allows at x_t, the rule looks at x_real (the real source's argmax): resolved there
+    (sigma_sim(x_real) <= gamma), the robot goes to x_real; not resolved, the simulation goes to x_real, not to
+    x_t. sigma_sim(x_real) is the cost GP's simulation std at the proposed point."""
+    out = _run("target", 0.5, 20, 10)
+    tested = [p for p in out if "sigma_sim_real" in p.info["source_rule"]]
+    assert tested
+    kinds = set()
+    for p in tested:
+        rec = p.info["source_rule"]
+        assert rec["sigma_sim"] > rec["gamma"]
+        _, v = p.models.gp.predict(np.asarray(p.x)[None], np.zeros(1))
+        assert rec["sigma_sim_real"] == pytest.approx(float(np.sqrt(v[0])), rel=1e-9)
+        assert not np.allclose(p.x, rec["x_t"])
+        if rec["sigma_sim_real"] <= rec["gamma"]:
+            assert p.source == "real" and p.info["dH_selected"] == pytest.approx(p.info["dH"]["real"])
+        else:
+            assert p.source == "sim"
+        kinds.add(p.source)
+    assert kinds == {"sim", "real"}
+    threshold = _run("threshold", 0.5, 20, 4)  # the default rule never looks at x_real
+    assert all("sigma_sim_real" not in p.info["source_rule"] for p in threshold)

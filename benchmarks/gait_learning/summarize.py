@@ -43,8 +43,8 @@ def collect(root: Path) -> list[dict]:
             "run": tag, "exp": m["exp"], "method": m["method"], "seed": int(m["seed"]),
             "n_sim": s["complete_per_source"].get("sim", 0), "n_real": s["complete_per_source"].get("real", 0),
             "n_trials": s["n_trials"], "real_falls": s["real_falls"], "sim_falls": s["sim_falls"],
-            "stop_reason": s["stop_reason"], "kld": s["kld"], "recommendation": s["recommendation"]["x"],
-            "predicted": [s["recommendation"].get("mean"), s["recommendation"].get("std")],
+            "stop_reason": s["stop_reason"], "kld": s["kld"], "recommendation": (s["recommendation"] or {}).get("x"),
+            "predicted": [(s["recommendation"] or {}).get("mean"), (s["recommendation"] or {}).get("std")],
             "best_real": s["best_real"], "learn_wall_s": times.get("learn_wall_s"),
             "evaluate_wall_s": times.get("evaluate_wall_s"), "learn_log_this_run": this_run,
         }
@@ -94,7 +94,7 @@ def main(argv: list[str]) -> int:
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in runs:
         e = r.get("eval")
-        rec = ", ".join(f"{v:.3f}" for v in r["recommendation"])
+        rec = ", ".join(f"{v:.3f}" for v in r["recommendation"]) if r["recommendation"] else "none"
         wall = r["learn_wall_s"] or (r["learn_log_this_run"] or {}).get("seconds")
         cells = [r["run"], r["n_sim"], r["n_real"], r["real_falls"], r["stop_reason"], f"[{rec}]"]
         if e:

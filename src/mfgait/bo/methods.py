@@ -540,6 +540,14 @@ class MultiFidelityES(EntropySearchReal):
       another point instead turned gait4d into real-only ES on the safe set: 27 and 30 of the 30 real
       queries of seeds 0 and 1 went elsewhere, and the recommendations were 5.5 and 3.5% worse than the default gains).
       ``info["source_rule"]`` records sigma_sim(x_t), gamma and why the source was chosen.
+    - ``"target"`` (opt-in): as ``"threshold"``, and when the threshold still allows the simulation at x_t,
+      the fidelity test is also made where the real trial would go, at x_real (the real source's argmax over
+      the real-allowed set), as MF-GP-UCB makes it at the target fidelity's point: if sigma_sim(x_real) <=
+      gamma the robot goes to x_real, else the simulation goes to x_real (``info["source_rule"]
+      ["sigma_sim_real"]``). Measured on gait4d at u_real / u_sim = 3 (seeds 0-3, docs/RESULTS.md (O)): 23, 11,
+      30 and 11 real trials where "threshold" made 1, 1, 1 and 0, but 18.9, 31.6, 6.2 and 21.5% better than
+      the default gains where "threshold" reached 24.1, 16.2, 28.5 and 19.5%; seed 2 spent its 30 real trials
+      by evaluation 111, which ended the study (max_real). So it is not the default.
 
     Why "threshold" is the default (measured after the rule was written; gait4d at u_real / u_sim = 3,
     max_iter 150, seeds 0-2, benchmarks/source_choice/source_rule.sh): "dh" ran no real experiment in any seed,

@@ -43,6 +43,21 @@ def apply(rule: str, models: Any, u: dict[str, float], best: dict, x: np.ndarray
     if chosen == "real":
         rec["why"] = "argmax of dH_i / u_i (4.21) is real"
         return x, chosen, reason
+    if sig > gamma and rule == "target" and "real" in best:
+        # MF-GP-UCB's fidelity test at the target fidelity's point: x_real, the argmax of dH_real over the
+        # real-allowed set, is where a real trial would go; once the simulation is resolved there, more
+        # simulation adds nothing the real trial needs, whatever the simulation may still teach elsewhere
+        _, vr = models.gp.predict(best["real"][0][None], np.zeros(1))
+        sig_r = float(np.sqrt(vr[0]))
+        rec["sigma_sim_real"] = sig_r
+        rec["x_t"] = [float(v) for v in x]
+        if sig_r <= gamma:
+            rec["why"] = ("sigma_sim(x_real) <= gamma: the simulation is resolved where the real trial would go; "
+                          "real query at the real source's argmax of dH_real / u_real")
+            return best["real"][0], "real", reason or "no fall model"
+        rec["why"] = ("sigma_sim(x_real) > gamma: simulation at x_real, the real source's argmax, until it is "
+                      "resolved there")
+        return best["real"][0], chosen, reason
     if sig > gamma:
         rec["why"] = "sigma_sim(x_t) > gamma: the simulation is still informative at x_t"
         return x, chosen, reason
