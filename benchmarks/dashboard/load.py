@@ -12,7 +12,11 @@
    process, at its priority (``--clients-niceness 19``: below the learner, as browsers on another machine).
 4. With ``--rounds R`` (default 1) steps 2 and 3 alternate R times (no client, clients, no client, ...), each
    phase ``--proposals`` proposals, so that each loaded phase has a no-client phase next to it at nearly the
-   same study size and machine load: the learner's time per proposal drifts with both.
+   same study size and machine load: the learner's time per proposal drifts with both. ``--end-quiet`` adds a
+   last no-client phase, so that every loaded phase lies between two: its median is then compared with the
+   mean of theirs (``ratio_to_neighbours``, free of a linear drift), and each inner no-client phase with the
+   mean of the no-client phases around it (``control_to_neighbours``: the same comparison without clients,
+   the noise a ratio must beat).
 
 Only 127.0.0.1 is used. The JSON (``--out``/load.json) has per endpoint: requests, errors, requests per second,
 latency p50/p95/max; the clients' own CPU seconds (they parse every JSON reply, as a page does); the
@@ -88,12 +92,12 @@ def learn_until(cfg: Path, db: Path, log: Path, told: int) -> None:
         raise SystemExit(f"mfgait learn failed: {log.read_text()[-2000:]}")
 
 
-def build_study(out: Path, n: int, proposals: int, rounds: int = 1) -> tuple[Path, Path]:
+def build_study(out: Path, n: int, proposals: int, rounds: int = 1, extra: int = 0) -> tuple[Path, Path]:
     """The config and a study of ``n`` evaluated trials (a Sobol sequence over the box, every fifth one real),
     costed as learn costs them (the toy runner's outcomes through ``mfgait.experiment.costing``, the values
     and user attributes learn stores) and added with ``Study.add_trial``; its stop rule ends learning after
-    ``2 * rounds * proposals`` further trials (the timed phases). (Learning the ``n`` trials with ``mfgait learn``
-    itself would take hours: its loop rereads the study at every trial.)"""
+    ``2 * rounds * proposals + extra`` further trials (the timed phases). (Learning the ``n`` trials with
+    ``mfgait learn`` itself would take hours: its loop rereads the study at every trial.)"""
     from scipy.stats import qmc
 
     from mfgait.experiment import costing
@@ -103,7 +107,7 @@ def build_study(out: Path, n: int, proposals: int, rounds: int = 1) -> tuple[Pat
     from mfgait.experiment.toy import toy_config, toy_runner
 
     cfg_path = out / "load.toml"
-    cfg_path.write_text(toy_config("load", n + 2 * rounds * proposals))
+    cfg_path.write_text(toy_config("load", n + 2 * rounds * proposals + extra))
     db = out / "load.db"
     for p in out.glob("load.db*"):
         p.unlink()
@@ -305,6 +309,7 @@ def main() -> int:
     ap.add_argument("--interval", type=float, default=1.5, help="seconds between a client's polls (0: flat out)")
     ap.add_argument("--model-every-poll", action="store_true", help="fetch /api/model at every poll")
     ap.add_argument("--max-seconds", type=float, default=1800.0, help="stop a loaded phase after this long")
+    ap.add_argument("--end-quiet", action="store_true", help="end with one more no-client phase")
     ap.add_argument("--clients-niceness", type=int, default=0,
                     help="run the client threads at this niceness (default 0: this process's own); 19 separates "
                     "the server's cost from the clients' own CPU (browsers on another machine)")
@@ -317,7 +322,7 @@ def main() -> int:
 
     load_before = os.getloadavg()
     t0 = time.perf_counter()
-    cfg, db = build_study(args.out, args.trials, args.proposals, args.rounds)
+    cfg, db = build_study(args.out, args.trials, args.proposals, args.rounds, args.proposals if args.end_quiet else 0)
     with Study.load(db) as s:
         n0 = len(s.trials)
     build_s = time.perf_counter() - t0
@@ -334,8 +339,8 @@ def main() -> int:
             b = len(s.trials)
         la1 = os.getloadavg()
         ph = run_clients(cfg, db, args.out, args.clients, args.interval, args.max_seconds, args.model_every_poll,
-                         None if last else base + 2 * args.proposals, f"learn-dashboard{tag}.log",
-                         args.clients_niceness)
+                         None if last and not args.end_quiet else base + 2 * args.proposals,
+                         f"learn-dashboard{tag}.log", args.clients_niceness)
         with Study.load(db) as s:
             c = len(s.trials)
         quiet = proposal_seconds_between(db, a, b)
@@ -347,9 +352,22 @@ def main() -> int:
                        "dashboard_cpu_seconds": ph["dashboard_cpu_seconds"], "loaded_seconds": ph["seconds"],
                        "clients_cpu_seconds": ph["clients_cpu_seconds"], "learn_exit": ph["learn_exit"],
                        "loadavg_before_quiet": la0, "loadavg_before_loaded": la1, "loadavg_after": os.getloadavg()})
-    quiet = [x for rd in rounds for x in rd["no_clients"]]
+    end_quiet = None
+    if args.end_quiet:
+        with Study.load(db) as s:
+            a = len(s.trials)
+        learn_until(cfg, db, args.out / "learn-quiet-end.log", args.trials + (2 * args.rounds + 1) * args.proposals)
+        with Study.load(db) as s:
+            b = len(s.trials)
+        end_quiet = proposal_seconds_between(db, a, b)
+    q_all = [rd["median_no_clients"] for rd in rounds] + ([_median(end_quiet)] if end_quiet else [])
+    to_neighbours = control = None
+    if end_quiet and all(x is not None for x in q_all):
+        to_neighbours = [rd["median_with_clients"] / ((q_all[i] + q_all[i + 1]) / 2) for i, rd in enumerate(rounds)]
+        control = [q_all[i] / ((q_all[i - 1] + q_all[i + 1]) / 2) for i in range(1, len(q_all) - 1)]
+    quiet = [x for rd in rounds for x in rd["no_clients"]] + (end_quiet or [])
     busy = [x for rd in rounds for x in rd["with_clients"]]
-    q_meds = [rd["median_no_clients"] for rd in rounds if rd["median_no_clients"] is not None]
+    q_meds = [x for x in q_all if x is not None]
     endpoints = _pooled(loaded_phases)
     wall = sum(ph["seconds"] for ph in loaded_phases)
     doc = {
@@ -361,7 +379,8 @@ def main() -> int:
         "ratio_pooled": _median(busy) / _median(quiet) if quiet and busy else None,
         "ratio_median_of_rounds": _median([rd["ratio"] for rd in rounds if rd["ratio"] is not None]),
         "no_client_spread": (max(q_meds) - min(q_meds)) / statistics.median(q_meds) if len(q_meds) > 1 else None,
-        "per_round": rounds, "seconds": wall,
+        "per_round": rounds, "end_quiet": end_quiet, "median_end_quiet": _median(end_quiet or []),
+        "ratio_to_neighbours": to_neighbours, "control_to_neighbours": control, "seconds": wall,
         "clients_cpu_seconds": sum(ph["clients_cpu_seconds"] for ph in loaded_phases),
         "dashboard_cpu_seconds": sum(ph["dashboard_cpu_seconds"] or 0.0 for ph in loaded_phases),
         "learn_exit": [ph["learn_exit"] for ph in loaded_phases], "endpoints": endpoints,
@@ -384,6 +403,10 @@ def main() -> int:
     print(f"  learner: median seconds per proposal {doc['propose_median_no_clients']} without clients, "
           f"{doc['propose_median_with_clients']} with (pooled ratio {doc['ratio_pooled']}, median of rounds' ratios "
           f"{doc['ratio_median_of_rounds']}, spread of the no-client medians {doc['no_client_spread']})")
+    if to_neighbours is not None:
+        print(f"  each loaded phase against the mean of the no-client phases around it: "
+              f"{[round(x, 3) for x in to_neighbours]}; each inner no-client phase against its neighbours (control): "
+              f"{[round(x, 3) for x in control]}")
     print(f"  -> {args.out / 'load.json'}")
     ok = all(r["errors"] == 0 for r in endpoints.values()) and all(ph["learn_ok"] for ph in loaded_phases)
     return 0 if ok else 1
