@@ -145,13 +145,15 @@ def test_snapshot_iterations_spread_and_end_at_last():
     assert snapshot_iterations(3, 5) == [1, 2, 3]
 
 
-def _kld_data(raw: list[float], rule: StopRule, filtered: list[float] | None = None) -> StudyData:
+def _kld_data(raw: list[float], rule: StopRule, filtered: list[float] | None = None,
+              first: str = "real") -> StudyData:
+    """A two-source study's KLD values; its first trial is from source ``first``, the others simulations."""
     trials = []
     for i, r in enumerate(raw):
         info = {"kld_raw": r}
         if filtered is not None:
             info["kld_filtered"] = filtered[i]
-        trials.append(TrialRecord(i, {"a": 0.1, "b": 0.2}, "sim", "complete", 1.0 + i, info))
+        trials.append(TrialRecord(i, {"a": 0.1, "b": 0.2}, first if i == 0 else "sim", "complete", 1.0 + i, info))
     return StudyData("x.db", ["a", "b"], np.array([[0, 1], [0, 1]], float), "mfes", ModelSpec(), rule, None,
                      trials, {"sim": 1.0, "real": 3.0})
 
@@ -174,10 +176,13 @@ def test_kld_filter_and_stop_marker_against_hand_computation():
     expect = next(t for t in range(1, 11) if t >= 4 and hand[t - 1] < 0.01)
     assert s.stop_iteration == expect
     # and StopRule.check agrees at that iteration and not before
-    assert rule.check(expect, 0, 0.0, hand[expect - 1]) is not None
-    assert all(rule.check(t, 0, 0.0, hand[t - 1]) is None for t in range(1, expect))
+    assert rule.check(expect, 1, 0.0, hand[expect - 1]) is not None
+    assert all(rule.check(t, 1, 0.0, hand[t - 1]) is None for t in range(1, expect))
     # an override threshold moves the marker
     assert kld_series(_kld_data(raw, rule), 1e-9).stop_iteration is None
+    # without a real experiment the stop waits (StopRule.min_real), and so does the marker
+    assert kld_series(_kld_data(raw, rule, first="sim"), None).stop_iteration is None
+    assert all(rule.check(t, 0, 0.0, hand[t - 1]) is None for t in range(1, 11))
 
 
 def test_kld_uses_stored_filtered_values_when_present():

@@ -35,7 +35,7 @@ def test_one_outlier_stops_the_literal_filter_but_not_the_smooth_one():
     lit = kld_filter(raw, 0.9, "literal")
     smooth = kld_filter(raw, 0.9, "smooth")
     assert lit[5] < 0.01 < smooth[5]
-    assert rule.check(6, 0, 0.0, lit[5]) is not None and rule.check(6, 0, 0.0, smooth[5]) is None
+    assert rule.check(6, 1, 0.0, lit[5]) is not None and rule.check(6, 1, 0.0, smooth[5]) is None
 
 
 def test_kld_filter_rejects_bad_velocity_and_nan():
@@ -47,10 +47,26 @@ def test_kld_filter_rejects_bad_velocity_and_nan():
 
 def test_stop_rule_kld_after_min_iter_only():
     rule = StopRule(eps_kld=0.01, min_iter=5)
-    assert rule.check(3, 0, 3.0, 0.001) is None  # below threshold, but too early
-    reason = rule.check(5, 0, 5.0, 0.001)
+    assert rule.check(3, 1, 3.0, 0.001) is None  # below threshold, but too early
+    reason = rule.check(5, 1, 5.0, 0.001)
     assert reason is not None and "KLD" in reason
-    assert rule.check(50, 0, 50.0, 0.02) is None
+    assert rule.check(50, 1, 50.0, 0.02) is None
+
+
+def test_kld_stop_waits_for_a_real_experiment_in_a_study_with_a_real_source():
+    """A two-source study that never ran the robot is not stopped by the KLD (min_real, default 1): its belief
+    about the real optimum is the simulation's. A sim-only study and min_real = 0 stop as before; the hard
+    budgets do not wait."""
+    rule = StopRule(eps_kld=0.01, min_iter=5)
+    assert rule.min_real == 1
+    assert rule.check(60, 0, 60.0, 0.001) is None
+    assert "KLD" in rule.check(60, 1, 62.0, 0.001)
+    assert "KLD" in rule.check(60, 0, 60.0, 0.001, real_source=False)
+    assert "KLD" in StopRule(eps_kld=0.01, min_iter=5, min_real=0).check(60, 0, 60.0, 0.001)
+    assert "KLD" not in (StopRule(eps_kld=0.01, min_iter=5, min_real=3).check(60, 2, 64.0, 0.001) or "")
+    assert "max_iter" in StopRule(eps_kld=0.01, max_iter=60).check(60, 0, 60.0, 0.001)
+    with pytest.raises(ValueError, match="min_real"):
+        StopRule(min_real=-1)
 
 
 def test_stop_rule_budgets_and_their_reasons():

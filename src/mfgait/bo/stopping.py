@@ -56,7 +56,12 @@ class StopRule:
     """A composition of termination criteria (Sec. 5.3). ``None`` disables a criterion.
 
     eps_kld: stop when the filtered KLD is below this threshold ...
-    min_iter: ... but only after this many iterations (the filter is not saturated at first).
+    min_iter: ... but only after this many iterations (the filter is not saturated at first),
+    min_real: ... and, in a study with a real source, only after this many real experiments. Before its first
+    one, a two-source study's belief about the *real* optimum is the simulation's and the sim-to-real prior's:
+    a small KLD then says that the simulations the study may still make teach little (e.g. while the fall
+    constraint allows no real trial), not that the real optimum is found, and the stop would end a study
+    that never tried the robot with an untried recommendation.
     v: the filter's velocity factor (thesis: 0.9).
     filter: ``"smooth"`` (weight v on the previous filtered value, the thesis's stated intent) or
     ``"literal"`` ((5.15) as printed); see :func:`kld_filter_update`.
@@ -65,6 +70,7 @@ class StopRule:
 
     eps_kld: float | None = None
     min_iter: int = 10
+    min_real: int = 1
     v: float = 0.9
     max_iter: int | None = None
     max_real: int | None = None
@@ -78,15 +84,17 @@ class StopRule:
             raise ValueError(f"stop rule: v must be in (0, 1), got {self.v}")
         if self.eps_kld is not None and not self.eps_kld > 0:
             raise ValueError(f"stop rule: eps_kld must be > 0, got {self.eps_kld}")
-        for name in ("min_iter", "max_iter", "max_real"):
+        for name in ("min_iter", "min_real", "max_iter", "max_real"):
             val = getattr(self, name)
             if val is not None and (int(val) != val or val < 0):
                 raise ValueError(f"stop rule: {name} must be a non-negative integer, got {val}")
         if self.max_cost is not None and not self.max_cost > 0:
             raise ValueError(f"stop rule: max_cost must be > 0, got {self.max_cost}")
 
-    def check(self, n_iter: int, n_real: int, total_cost: float, kld_filtered: float | None) -> str | None:
-        """The reason to stop now, or ``None`` to go on."""
+    def check(self, n_iter: int, n_real: int, total_cost: float, kld_filtered: float | None,
+              real_source: bool = True) -> str | None:
+        """The reason to stop now, or ``None`` to go on; ``real_source``: the study has a real source (then the
+        KLD stop waits for ``min_real`` real experiments)."""
         if self.max_iter is not None and n_iter >= self.max_iter:
             return f"max_iter reached ({n_iter} >= {self.max_iter})"
         if self.max_real is not None and n_real >= self.max_real:
@@ -97,6 +105,7 @@ class StopRule:
             self.eps_kld is not None
             and kld_filtered is not None
             and n_iter >= self.min_iter
+            and (not real_source or n_real >= self.min_real)
             and kld_filtered < self.eps_kld
         ):
             return f"KLD below threshold (filtered KLD {kld_filtered:.4g} < {self.eps_kld:g} after {n_iter} iterations)"

@@ -80,13 +80,18 @@ def kld_series(data: StudyData, eps: float | None = None) -> KLDSeries:
     rule = data.stop_rule
     v = float(getattr(rule, "v", 0.9) if rule is not None else 0.9)
     min_iter = int(getattr(rule, "min_iter", 0) if rule is not None else 0)
+    # the stop's wait for real experiments (StopRule.min_real) in a study with a real source
+    has_real = "real" in (data.costs or {"real": 1.0})
+    min_real = int(getattr(rule, "min_real", 0) if rule is not None else 0) if has_real else 0
     if eps is None and rule is not None:
         eps = getattr(rule, "eps_kld", None)
     rows = []
+    n_real = 0
     for n_done, t in enumerate(data.complete(), start=1):
+        n_real += t.source == "real"
         raw = _raw_kld(t.info)
         if raw is not None:
-            rows.append((n_done, t.number, raw, t.info.get(info_keys.KLD_FILTERED), t.source))
+            rows.append((n_done, t.number, raw, t.info.get(info_keys.KLD_FILTERED), t.source, n_real))
     raw = np.array([r[2] for r in rows], dtype=float)
     stored = [r[3] for r in rows]
     from_storage = bool(rows) and all(s is not None for s in stored)
@@ -99,8 +104,8 @@ def kld_series(data: StudyData, eps: float | None = None) -> KLDSeries:
     numbers = np.array([r[1] for r in rows], dtype=int)
     stop = stop_number = None
     if eps is not None:
-        for i, num, f in zip(iters, numbers, filtered, strict=True):
-            if i >= min_iter and f < eps:
+        for i, num, f, nr in zip(iters, numbers, filtered, [r[5] for r in rows], strict=True):
+            if i >= min_iter and nr >= min_real and f < eps:
                 stop, stop_number = int(i), int(num)
                 break
     return KLDSeries(

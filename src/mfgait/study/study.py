@@ -303,7 +303,8 @@ class Study:
         done = [t for t in spent if t.state == TrialState.COMPLETE]
         n_real = sum(1 for t in spent if t.source == "real")
         cost = float(sum(self.sources[t.source] for t in spent))
-        reason = self.stop.check(len(spent), n_real, cost, history.last_kld_filtered(done))
+        reason = self.stop.check(len(spent), n_real, cost, history.last_kld_filtered(done),
+                                 real_source="real" in self.sources)
         if reason is not None and self.stop_reason != reason and not self.read_only:
             self._store.record_stop_reason(reason)
         return reason

@@ -122,8 +122,8 @@ class ExperimentConfig:
 
         s = self.stop
         return StopRule(
-            eps_kld=s.eps_kld, min_iter=s.min_iter, v=s.v, max_iter=s.max_iter, max_real=s.max_real,
-            max_cost=s.max_cost, filter=s.filter,
+            eps_kld=s.eps_kld, min_iter=s.min_iter, min_real=s.min_real, v=s.v, max_iter=s.max_iter,
+            max_real=s.max_real, max_cost=s.max_cost, filter=s.filter,
         )
 
     def to_dict(self) -> dict[str, Any]:

@@ -19,6 +19,7 @@ class StopConfig:
     eps_kld: float | None = 0.01
     v: float = StopRule.v
     min_iter: int = StopRule.min_iter
+    min_real: int = StopRule.min_real  # the KLD stop waits for this many real experiments (two-source studies)
     max_iter: int | None = 100
     max_real: int | None = 20
     max_cost: float | None = None
@@ -32,6 +33,7 @@ def parse_stop(data: Any, path: Path) -> StopConfig:
         eps_kld=sp.number("eps_kld", d.eps_kld, positive=True, allow_none=True),
         v=sp.number("v", d.v),
         min_iter=sp.integer("min_iter", d.min_iter),
+        min_real=sp.integer("min_real", d.min_real, minimum=0),
         max_iter=sp.integer("max_iter", d.max_iter, minimum=1, allow_none=True),
         max_real=sp.integer("max_real", d.max_real, minimum=1, allow_none=True),
         max_cost=sp.number("max_cost", d.max_cost, positive=True, allow_none=True),
