@@ -16,12 +16,20 @@ Trials are read-only to its users: one of them changed in place would be served 
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 from mfgait.study.trial import Trial
 
-if TYPE_CHECKING:  # the study imports this module
-    from mfgait.study.study import Study
+
+class Study(Protocol):
+    """What the mirror reads of a study (:class:`mfgait.study.Study`, which imports this module)."""
+
+    study_id: str | None
+
+    @property
+    def trials(self) -> list[Trial]: ...
+
+    def changes_since(self, last: int) -> tuple[list[Trial], int, int] | None: ...
 
 
 class TrialMirror:

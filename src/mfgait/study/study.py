@@ -44,6 +44,7 @@ from mfgait.jsonsafe import to_jsonable as _jsonable
 from mfgait.study import channel, declined, history, info_keys, model_view, settings, storage
 from mfgait.study.history import FALL_MODES, fall_outcome, probe_outcome
 from mfgait.study.mirror import TrialMirror
+from mfgait.study.point_check import checked_point
 from mfgait.study.storage import encode as _check_json
 from mfgait.study.trial import StudyInputError, Trial, TrialState
 from mfgait.study.trial import now_iso as _now
@@ -311,29 +312,7 @@ class Study:
 
     # ------------------------------------------------------------------ validation helpers
     def _check_point(self, params: Any, source: Any) -> tuple[dict[str, float], str]:
-        if not isinstance(source, str) or source not in self.sources:
-            raise StudyInputError(
-                f"{self.path}: unknown source {source!r}; this study's sources are {', '.join(self.sources)}"
-            )
-        if not isinstance(params, Mapping):
-            raise StudyInputError(f"{self.path}: params must be a mapping name -> value, got {params!r}")
-        names = self.param_names
-        unknown = [k for k in params if k not in names]
-        if unknown:
-            raise StudyInputError(f"{self.path}: unknown parameter {unknown[0]!r}; parameters are {', '.join(names)}")
-        missing = [n for n in names if n not in params]
-        if missing:
-            raise StudyInputError(f"{self.path}: parameter {missing[0]!r} is missing")
-        out: dict[str, float] = {}
-        for n, lo, hi in self._params:
-            v = params[n]
-            if isinstance(v, bool) or not isinstance(v, numbers.Real):
-                raise StudyInputError(f"{self.path}: parameter {n!r} must be a number, got {v!r}")
-            fv = float(v)
-            if not math.isfinite(fv) or not lo <= fv <= hi:
-                raise StudyInputError(f"{self.path}: parameter {n!r} = {fv!r} is outside its bounds [{lo}, {hi}]")
-            out[n] = fv
-        return out, source
+        return checked_point(str(self.path), params, source, tuple(self.sources), self._params)
 
     def validate_params(self, params: Any) -> dict[str, float]:
         """``params`` checked as ``ask``/``enqueue`` check them (names, numbers, within bounds); StudyInputError."""
