@@ -212,7 +212,7 @@ def test_a_document_is_not_rebuilt_when_no_trial_changed(db, monkeypatch):
 
 
 def test_after_a_commit_only_the_changed_trials_are_read_and_encoded(tmp_path, monkeypatch):
-    from mfgait.study import Trial
+    from row_reads import count_row_reads
 
     path = tmp_path / "big.db"
     with Study.create(path, {"x": (0.0, 1.0), "y": (0.0, 1.0)}, {"sim": 1.0, "real": 3.0}, seed=1) as s:
@@ -226,14 +226,7 @@ def test_after_a_commit_only_the_changed_trials_are_read_and_encoded(tmp_path, m
         with Study.load(path) as s:
             s.tell(s.ask({"x": 0.5, "y": 0.9}, "sim"), 0.5, user_attrs={"falls": 0})
             s.annotate(3, "looked at it")
-        calls = {"n": 0}
-        real = Trial.from_row.__func__
-
-        def counted(cls, row, study_id=None):
-            calls["n"] += 1
-            return real(cls, row, study_id)
-
-        monkeypatch.setattr(Trial, "from_row", classmethod(counted))
+        calls = count_row_reads(monkeypatch)
         rows = c.get("/api/trials").json()
         assert c.get("/api/study").json()["n_trials"] == 61
         assert len(rows) == 61 and rows[3]["notes"][0]["text"] == "looked at it" and rows[60]["value"] == 0.5

@@ -9,8 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from mfgait.study import Study, Trial, TrialState, storage
+from mfgait.study import Study, TrialState, storage
 from mfgait.study.mirror import TrialMirror
+from row_reads import count_row_reads
 
 OLD = Path(__file__).parent / "data" / "schema2_study.db"
 
@@ -98,24 +99,12 @@ def test_a_read_only_old_file_has_no_counter_and_a_mirror_reads_it_whole(tmp_pat
         assert m.rows_read == 2 * len(s.trials)
 
 
-def _counting_rows(monkeypatch) -> dict:
-    calls = {"n": 0}
-    real = Trial.from_row.__func__
-
-    def counted(cls, row, study_id=None):
-        calls["n"] += 1
-        return real(cls, row, study_id)
-
-    monkeypatch.setattr(Trial, "from_row", classmethod(counted))
-    return calls
-
-
 def test_a_mirror_reads_only_the_trials_changed_since_its_last_refresh(tmp_path, monkeypatch):
     path = tmp_path / "s.db"
     with _new(path, n=40) as writer, Study.load(path) as reader:
         m = TrialMirror()
         assert m.refresh(reader) and len(m.trials) == 40
-        rows = _counting_rows(monkeypatch)
+        rows = count_row_reads(monkeypatch)
         v, old = m.version, list(m.trials)
         assert not m.refresh(reader) and m.version == v and rows["n"] == 0  # nothing changed: nothing read
         writer.tell(writer.ask({"x": 0.95, "y": 0.05}, "sim"), 9.0, user_attrs={"falls": 0})

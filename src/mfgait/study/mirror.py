@@ -16,15 +16,17 @@ Trials are read-only to its users: one of them changed in place would be served 
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Protocol
 
 from mfgait.study.trial import Trial
 
 
-class Study(Protocol):
+class MirroredStudy(Protocol):
     """What the mirror reads of a study (:class:`mfgait.study.Study`, which imports this module)."""
 
     study_id: str | None
+    path: Path
 
     @property
     def trials(self) -> list[Trial]: ...
@@ -54,7 +56,7 @@ class TrialMirror:
     def study_id(self) -> str | None:
         return self._study_id
 
-    def refresh(self, study: Study) -> bool:
+    def refresh(self, study: MirroredStudy) -> bool:
         """Bring the mirror up to date with ``study`` (an open study of the file); True if any trial changed."""
         if study.study_id != self._study_id:
             self._reset(study.study_id)
