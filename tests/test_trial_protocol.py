@@ -153,6 +153,14 @@ def test_learn_draws_store_and_replay(tmp_path):
                 for r in t.user_attrs["runs"]:
                     if r["extra"]["disturbance"]["name"] == "strip_5mm" and not r["fell"]:
                         assert r["cost"] >= 10.0 - 1.0  # offset 20 + bowl >= 0 + 10 - noise, x 0.5 only on a fall
+    # the cost model takes each trial's class as an input (bo.covariate_offsets): the proposals record the
+    # fitted offsets, one per protocol class, and the strip's is above the undisturbed one's
+    with Study.load(db) as s:
+        assert s.options["disturbance_offsets"]["classes"] == cfg.protocol.disturbances
+        offs = [t.info["covariate_offsets"] for t in s.trials if "covariate_offsets" in t.info]
+    assert offs and all(len(o["sim"]) == len(cfg.protocol.disturbances) for o in offs)
+    last = dict(zip(cfg.protocol.disturbances, offs[-1]["sim"], strict=True))
+    assert last["strip_5mm"] > last["none"], last
     # the same config again: the same study, trial by trial
     db2 = tmp_path / "b.db"
     learn(cfg_path, db2)

@@ -105,3 +105,13 @@ def nearest_distance(P: np.ndarray, Xr: np.ndarray, width: np.ndarray) -> np.nda
     if len(Xr) == 0:
         return np.full(P.shape[0], np.inf)
     return np.sqrt((((P[:, None, :] - Xr[None, :, :]) / width) ** 2).sum(-1)).min(1)
+
+
+def candidate_points(bounds: np.ndarray, n: int, rng: np.random.Generator, extra: list[np.ndarray]) -> np.ndarray:
+    """``n`` Sobol points of the box and the rows of each of ``extra`` (clipped to the box), stacked."""
+    lo, hi = bounds[:, 0], bounds[:, 1]
+    parts = [sobol_points(bounds, n, rng)]
+    for E in extra:
+        if E.size:
+            parts.append(np.clip(E, lo, hi))
+    return np.vstack(parts)

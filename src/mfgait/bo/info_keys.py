@@ -46,7 +46,11 @@ FALL_BUDGET = "fall_budget"
 #: with real_teach: why the real query is where it is, and what it teaches
 REAL_WHY = "real_why"
 REAL_TEACH = "real_teach"
+#: with covariates (a protocol's disturbance classes): their effects' posterior means in GP units, per source
+#: part (mfgait.bo.covariate_offsets)
+COVARIATE_OFFSETS = "covariate_offsets"
 
 __all__ = ["METHOD", "FITTED_SPEC", "TRANSFORM", "FALL_MODEL", "FANTASIZED", "ACQ", "DH", "DH_SELECTED", "PREDICTED",
            "P_FALL", "P_PROBE_FALL", "REAL_ALLOWED", "REAL_REASON", "P_FALL_REAL", "SOURCE_RULE", "TIMING",
-           "SECONDS", "NOTE", "FALL_BUDGET", "REAL_WHY", "REAL_TEACH"]
+           "SECONDS", "NOTE", "FALL_BUDGET", "REAL_WHY", "REAL_TEACH",
+           "COVARIATE_OFFSETS"]

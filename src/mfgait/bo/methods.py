@@ -25,8 +25,9 @@ from typing import Any
 import numpy as np
 
 from mfgait.bo import cost_transform, fall_budget, info_keys, source_rule
-from mfgait.bo.acq_opt import maximize, nearest_distance, sobol_points
+from mfgait.bo.acq_opt import candidate_points, maximize, nearest_distance
 from mfgait.bo.choices import SOURCE_RULES, SOURCES
+from mfgait.bo.covariate_offsets import CovariateOffsets, check_covariates, offsets_under
 from mfgait.bo.entropy_search import EntropySearch, incumbent_value, log_expected_improvement
 from mfgait.bo.fall_budget import BudgetState
 from mfgait.bo.fall_fitting import fit_fall_model
@@ -83,6 +84,9 @@ class Problem:
     falls: FallData | None = None
     gp_spec: ModelSpec | None = None  # hyperparameters already in GP units (no transform, no refit)
     pending: tuple[np.ndarray, np.ndarray] | None = None  # (X_p, delta_p) still out: kriging believer
+    # (n, m) known covariates of the observations with a linear effect on the cost, the objective at 0 (the
+    # trial's disturbance class under a protocol, mfgait.bo.covariate_offsets); None: none
+    covariates: np.ndarray | None = None
 
 
 def fitted_spec(spec: ModelSpec, bounds: np.ndarray, X: np.ndarray, delta: np.ndarray, y: np.ndarray) -> ModelSpec:
@@ -115,12 +119,20 @@ class Models:
     def __init__(self, pb: Problem, options: ModelOptions | None = None) -> None:
         opts = ModelOptions() if options is None else options
         self.transform = cost_transform.check_transform(opts.transform)
-        self.z = cost_transform.forward(self.transform, pb.y)
+        self.z_raw = self.z = cost_transform.forward(self.transform, pb.y)
+        cov = self.covariates = check_covariates(pb.covariates, pb.X.shape[0])
+        self.offsets: CovariateOffsets | None = None
         if pb.gp_spec is not None:
             self.spec = pb.gp_spec
         else:
             gp_units = cost_transform.spec_in_gp_units(self.transform, pb.spec, pb.delta, pb.y)
+            if cov is not None:  # the fit sees the data less the covariates' effect (under the warm start's model)
+                start = ModelSpec.from_dict(gp_units.fit_start) if gp_units.fit_start else gp_units
+                self.z = self.z_raw - offsets_under(start, pb.bounds, pb.X, pb.delta, self.z_raw, cov).shift
             self.spec = fitted_spec(gp_units, pb.bounds, pb.X, pb.delta, self.z)
+        if cov is not None:  # then the effect under the model used (the GP's mean needs (K + A B A')^-1 r)
+            self.offsets = offsets_under(self.spec, pb.bounds, pb.X, pb.delta, self.z_raw, cov)
+            self.z = self.z_raw - self.offsets.shift
         self.fantasized: list[dict[str, Any]] = []
         self.gp_complete: MultiFidelityGP = self.spec.build_gp(pb.bounds).fit(pb.X, pb.delta, self.z)
         self.gp: MultiFidelityGP = self.gp_complete
@@ -190,15 +202,6 @@ class Models:
         return out
 
 
-def _candidates(bounds: np.ndarray, n: int, rng: np.random.Generator, extra: list[np.ndarray]) -> np.ndarray:
-    lo, hi = bounds[:, 0], bounds[:, 1]
-    parts = [sobol_points(bounds, n, rng)]
-    for E in extra:
-        if E.size:
-            parts.append(np.clip(E, lo, hi))
-    return np.vstack(parts)
-
-
 def _float(v: float | None) -> float | None:
     return None if v is None else float(v)
 
@@ -250,6 +253,8 @@ class ModelMethod(Method):
             info[info_keys.FALL_MODEL] = models.fall_info
         if models.fantasized:
             info[info_keys.FANTASIZED] = models.fantasized
+        if models.offsets is not None:
+            info[info_keys.COVARIATE_OFFSETS] = models.offsets.info()
         info[info_keys.TIMING] = {"fit": time.perf_counter() - t0}
         self._t0 = t0
         return models, info
@@ -267,8 +272,8 @@ class ModelMethod(Method):
         info.update(H=es.H, pmin_max=float(es.pmin.max()), ep_sweeps=int(es.ep.sweeps),
                     ep_converged=bool(es.ep.converged), **rep_info)
         near = zb + 0.02 * width * pb.rng.standard_normal(zb.shape)
-        best_obs = X[np.argsort(pb.y)[:5]] if X.shape[0] else np.zeros((0, bounds.shape[0]))
-        cand = _candidates(bounds, opts.n_candidates, pb.rng, [zb, near, best_obs])
+        best_obs = X[np.argsort(models.z)[:5]] if X.shape[0] else np.zeros((0, bounds.shape[0]))
+        cand = candidate_points(bounds, opts.n_candidates, pb.rng, [zb, near, best_obs])
         if X.shape[0] == 0:
             info[info_keys.NOTE] = "no data: representer points uniform, ES on the prior"
         return es, cand

@@ -28,6 +28,7 @@ import numpy as np
 from mfgait.bo import cost_transform
 from mfgait.bo.acq_opt import distinct_top, refine, sobol_points
 from mfgait.bo.choices import METHODS, SOURCES
+from mfgait.bo.covariate_offsets import check_covariates
 from mfgait.bo.fall_model import FallData
 from mfgait.bo.gp import MultiFidelityGP
 from mfgait.bo.methods import METHOD_CLASSES, Models, Problem, Proposal, fitted_spec
@@ -112,6 +113,7 @@ def propose(
     options: dict | MethodOptions | None = None,
     falls: FallData | None = None,
     pending: tuple[np.ndarray, np.ndarray] | None = None,
+    covariates: np.ndarray | None = None,
 ) -> Proposal:
     """The next query (parameters and source) for ``method`` given the history (X, delta, y).
 
@@ -121,7 +123,10 @@ def propose(
     queries still out, added to the cost GP at their believed values (the kriging believer,
     :mod:`mfgait.bo.fantasy`, in GP units with the hyperparameters fitted on the complete data); ``info``
     then holds ``fantasized`` (per pending point: ``source``, ``value`` in cost units (the predicted median),
-    ``value_gp``). Random Search ignores it.
+    ``value_gp``). Random Search ignores it. ``covariates`` (optional, (n, m), one row per row of X): known
+    inputs of the observations with a linear effect on the cost, the objective at covariates 0 (a protocol's
+    disturbance classes, :mod:`mfgait.bo.covariate_offsets`); ``info["covariate_offsets"]`` then holds their
+    fitted effects.
 
     ``mfes``: argmax over theta and source i of ``dH_i(theta) / u_i`` (4.21), ``u_i = costs[i]``;
     ``es``: argmax of ``dH_real`` (4.18); ``ei``: argmax of the real-source EI; ``random``: Algorithm 1.
@@ -146,17 +151,21 @@ def propose(
                 raise ValueError(f"pending: {Xp.shape[0]} finite points with a 0/1 source each expected, "
                                  f"got sources {dp.tolist()}")
             pending = (Xp, dp)
-        pb = Problem(bounds, dict(costs), spec, X, delta, y, rng, falls, pending=pending)
+        pb = Problem(bounds, dict(costs), spec, X, delta, y, rng, falls, pending=pending,
+                     covariates=check_covariates(covariates, X.shape[0]))
         return METHOD_CLASSES[method](opts).propose(pb)
 
 
 def _check_models(models: Models, X: np.ndarray, delta: np.ndarray, y: np.ndarray, falls: FallData | None,
-                  options: ModelOptions) -> None:
+                  options: ModelOptions, covariates: np.ndarray | None) -> None:
     """``models`` must be those of this history (cost data, fall data) and these options' thresholds."""
     gp = models.gp
     same = (models.transform == options.transform
             and np.array_equal(gp.X, X) and np.array_equal(gp.delta, delta)
-            and np.array_equal(models.z, cost_transform.forward(models.transform, y)))
+            and np.array_equal(models.z_raw, cost_transform.forward(models.transform, y))
+            and ((models.covariates is None and covariates is None)
+                 or (models.covariates is not None and covariates is not None
+                     and np.array_equal(models.covariates, covariates))))
     safety = models.safety
     if falls is None:
         same = same and not safety.active
@@ -182,6 +191,7 @@ def recommend(
     options: dict | MethodOptions | None = None,
     gp_spec: ModelSpec | None = None,
     models: Models | None = None,
+    covariates: np.ndarray | None = None,
 ) -> dict:
     """Minimizer of the real-source posterior mean with its mean and std; best observed real value.
 
@@ -196,13 +206,14 @@ def recommend(
     as they are. ``models``: the :class:`mfgait.bo.methods.Models` a proposal built from this same history
     and options (``Proposal.models``), used instead of building them again (cost GP of the complete data,
     fall classifier); the result is the same as without it. Models of another history are refused
-    (ValueError).
+    (ValueError). ``covariates``: as for :func:`propose`; the recommendation is at covariates 0 (the
+    protocol's expected cost).
     Returns a JSON-able dict ``{"x", "mean", "std", "median", "p_fall", "best_observed_x",
     "best_observed_y"}`` (cost units; ``p_fall`` None without fall data; the last two None without real data).
     """
     opts = recommend_options(options)
     with _blas_limit(1):
-        return _recommend(bounds, spec, X, delta, y, rng, n_starts, falls, opts, gp_spec, models)
+        return _recommend(bounds, spec, X, delta, y, rng, n_starts, falls, opts, gp_spec, models, covariates)
 
 
 def _recommend(
@@ -217,14 +228,16 @@ def _recommend(
     options: ModelOptions,
     gp_spec: ModelSpec | None,
     given: Models | None = None,
+    covariates: np.ndarray | None = None,
 ) -> dict:
     bounds, X, delta, y = _check_inputs(bounds, X, delta, y)
     falls = _check_falls(falls, bounds.shape[0])
+    covariates = check_covariates(covariates, X.shape[0])
     if given is not None:
         models = given.complete()
-        _check_models(models, X, delta, y, falls, options)
+        _check_models(models, X, delta, y, falls, options, covariates)
     else:
-        models = Models(Problem(bounds, {}, spec, X, delta, y, rng, falls, gp_spec), options)
+        models = Models(Problem(bounds, {}, spec, X, delta, y, rng, falls, gp_spec, covariates=covariates), options)
     gp, safety = models.gp, models.safety
     lo, hi = bounds[:, 0], bounds[:, 1]
     width = hi - lo

@@ -82,12 +82,11 @@ def model_data(done: Sequence[Trial], d: int, mode: str, declined: Sequence[Tria
     off that neighbourhood as off a fall; in ``clip`` mode, which has no fall model, a real cost J_max (the
     thesis's value of a fall, 5.11/5.12, stored with the skip as ``j_max``), which makes the neighbourhood
     expensive for the real source. A study without declined trials is split exactly as before."""
+    keep = cost_trials(done, mode, declined)
     if mode != "constraint":
-        keep, outs = list(done), []
-        keep += [t for t in declined if isinstance(t.user_attrs.get("j_max"), int | float)]
+        outs = []
     else:
         pairs = [(t, fall_outcome(t)) for t in done]
-        keep = [t for t, o in pairs if o is None or o[0] < o[1]]
         outs = [(t, o) for t, o in pairs if o is not None] + [(t, (1, 1)) for t in declined]
     X = np.array([t.x for t in keep], dtype=float).reshape(-1, d)
     delta = np.array([t.delta for t in keep], dtype=int)
@@ -105,6 +104,76 @@ def model_data(done: Sequence[Trial], d: int, mode: str, declined: Sequence[Tria
                      np.array([o[0] for _, o in outs], dtype=float), np.array([o[1] for _, o in outs], dtype=float),
                      probe)
     return X, delta, y, falls
+
+
+def offsets_protocol(options: Mapping[str, Any]) -> tuple[tuple[str, ...], tuple[float, ...]] | None:
+    """``options["disturbance_offsets"]`` as (classes, weights), or None when the study has none (the cost
+    model then does not take the disturbance class as an input)."""
+    o = options.get("disturbance_offsets")
+    if not isinstance(o, Mapping) or not o.get("classes"):
+        return None
+    classes = tuple(str(c) for c in o["classes"])
+    weights = o.get("weights") or [1.0] * len(classes)
+    return classes, tuple(float(w) for w in weights)
+
+
+def cost_trials(done: Sequence[Trial], mode: str, declined: Sequence[Trial] = ()) -> list[Trial]:
+    """The trials of the cost data (X, delta, y) of :func:`model_data`, in its order: in ``clip`` mode every
+    complete trial and the declined ones that stored a J_max; in ``constraint`` mode those whose cost is known
+    (not every run fell)."""
+    if mode != "constraint":
+        return list(done) + [t for t in declined if isinstance(t.user_attrs.get("j_max"), int | float)]
+    return [t for t in done if (o := fall_outcome(t)) is None or o[0] < o[1]]
+
+
+def trial_classes(t: Trial, mode: str) -> list[str]:
+    """The disturbance classes (``[protocol]``) of the runs that make up trial ``t``'s told cost: a simulated
+    batch's runs (in ``constraint`` mode those that did not fall), a real trial's one disturbance (the one its
+    request asked for); [] when the trial stored none (the flat protocol, a declined trial)."""
+    ua = t.user_attrs
+    if isinstance(ua.get("runs"), list):
+        runs = [r for r in ua["runs"] if isinstance(r, Mapping)]
+        if mode == "constraint":
+            runs = [r for r in runs if not r.get("fell")]
+        names = [((r.get("extra") or {}).get("disturbance") or {}).get("name") for r in runs]
+        return [str(n) for n in names if n is not None]
+    detail = ua.get("detail")
+    if isinstance(detail, Mapping):
+        d = detail.get("disturbance")
+        if not isinstance(d, Mapping):
+            d = ((detail.get("trial") or {}).get("extra") or {}).get("disturbance")
+        if isinstance(d, Mapping) and d.get("name") is not None:
+            return [str(d["name"])]
+    return []
+
+
+def disturbance_covariates(trials: Sequence[Trial], mode: str, classes: Sequence[str], weights: Sequence[float]
+                           ) -> np.ndarray:
+    """Per trial and protocol class: the share of the trial's costed runs that drew the class, minus the
+    class's protocol weight (weights normalized), the covariates of :mod:`mfgait.bo.covariate_offsets` (0: the
+    protocol's expected cost). A trial with no class stored, or only classes outside the protocol, gets 0."""
+    w = np.asarray(weights, dtype=float)
+    w = w / w.sum()
+    index = {c: i for i, c in enumerate(classes)}
+    C = np.zeros((len(trials), len(classes)))
+    for row, t in enumerate(trials):
+        names = [n for n in trial_classes(t, mode) if n in index]
+        if names:
+            for n in names:
+                C[row, index[n]] += 1.0 / len(names)
+            C[row] -= w
+    return C
+
+
+def study_covariates(options: Mapping[str, Any], done: Sequence[Trial], mode: str, declined: Sequence[Trial] = ()
+                     ) -> np.ndarray | None:
+    """The covariates of the cost data of :func:`model_data` (its rows, in its order) when the study's option
+    ``disturbance_offsets`` makes the cost model take each trial's disturbance class as an input
+    (:func:`disturbance_covariates`, :mod:`mfgait.bo.covariate_offsets`); None without it."""
+    protocol = offsets_protocol(options)
+    if protocol is None:
+        return None
+    return disturbance_covariates(cost_trials(done, mode, declined), mode, *protocol)
 
 
 def last_kld_filtered(done: Sequence[Trial]) -> float | None:

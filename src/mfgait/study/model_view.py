@@ -41,7 +41,7 @@ from mfgait.bo.fall_spec import FallSpec
 from mfgait.bo.methods import Models, Problem
 from mfgait.bo.options import ModelOptions
 from mfgait.study import info_keys
-from mfgait.study.history import declined_at, has_cost, model_data
+from mfgait.study.history import cost_trials, declined_at, disturbance_covariates, has_cost, model_data
 from mfgait.study.trial import Trial, TrialState
 
 _END = "\uffff"  # after every ISO timestamp
@@ -58,6 +58,9 @@ class ModelSetup:
     options: ModelOptions
     d: int
     fall_mode: str
+    # the protocol's (classes, weights) when the cost model takes a trial's disturbance class as an input
+    # (study option ``disturbance_offsets``, mfgait.bo.covariate_offsets); None: it does not
+    protocol: tuple[tuple[str, ...], tuple[float, ...]] | None = None
 
 
 @dataclass
@@ -114,8 +117,9 @@ class ModelView:
         """The same cost GP (same hyperparameters, GP units) conditioned on the real observations only: the
         thesis's hypothetical posterior "without simulation data" (Fig. 6.4)."""
         real = self.delta == 1
+        cov = self.models.covariates
         pb = Problem(self.bounds, {}, self.gp_spec, self.X[real], self.delta[real], self.y[real],
-                     np.random.default_rng(0), None, self.gp_spec)
+                     np.random.default_rng(0), None, self.gp_spec, covariates=None if cov is None else cov[real])
         return Models(pb, self.options)
 
 
@@ -199,7 +203,12 @@ def _view(setup: ModelSetup, done: list[Trial], fitted: tuple[Trial | None, Tria
     if fall_fit is not None:
         fall = fall_spec_of(opts.fall_model, fall_fit.info.get(info_keys.FALL_MODEL))
         opts = opts if fall is opts.fall_model else replace(opts, fall_model=fall)
-    pb = Problem(setup.bounds, dict(setup.sources), spec, X, delta, y, np.random.default_rng(0), falls, gp_spec)
+    covariates = None
+    if setup.protocol is not None:
+        covariates = disturbance_covariates(cost_trials(done, setup.fall_mode, declined), setup.fall_mode,
+                                            *setup.protocol)
+    pb = Problem(setup.bounds, dict(setup.sources), spec, X, delta, y, np.random.default_rng(0), falls, gp_spec,
+                 covariates=covariates)
     fallen = [] if falls is None else sorted(t.number for t in done if not has_cost(t))
     return ModelView(Models(pb, opts), setup.bounds, opts, X, delta, y, falls, [t.number for t in done], how, number,
                      fallen)

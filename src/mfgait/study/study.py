@@ -387,6 +387,7 @@ class Study:
         number, done, d = self._store.next_number(), self.complete_trials(), len(self._params)
         skipped = history.declined_at(self.trials)  # read once: the model data, the move off them, the record
         X, delta, y, falls = history.model_data(done, d, self.fall_mode, skipped)
+        covariates = history.study_covariates(self.options, done, self.fall_mode, skipped)
         bounds = self.bounds
         t0 = time.perf_counter()
         pend = self.pending() if fantasize_pending and self.method != "random" else []
@@ -396,6 +397,8 @@ class Study:
             extra_settings["fall_budget"] = {"state": budget.to_dict()}
         opts = settings.method_options(self.method, self.options, **extra_settings)
         extra: dict[str, Any] = {"falls": falls} if falls is not None else {}
+        if covariates is not None:
+            extra["covariates"] = covariates
         if pend:  # the kriging believer in the proposal's own cost GP (bo.fantasy); fall data unchanged
             extra["pending"] = (np.array([t.x for t in pend], dtype=float).reshape(-1, d),
                                 np.array([t.delta for t in pend], dtype=int))
@@ -424,7 +427,7 @@ class Study:
         reuse = prop.models if opts.blas_threads == 1 else None
         rec, rec_err = self._recommendation(X, delta, y, number,
                                             ModelSpec.from_dict(dict(fitted)) if fitted else None, falls, reuse,
-                                            best=self.best_real(done))
+                                            best=self.best_real(done), cov=covariates)
         t_rec = time.perf_counter() - t0
         raw = prop.info.get(info_keys.DH_SELECTED)
         kld_f = None
@@ -452,8 +455,8 @@ class Study:
         return self.trial(number)
 
     def _recommendation(self, X: np.ndarray, delta: np.ndarray, y: np.ndarray, number: int,
-                        gp_spec: ModelSpec | None = None, falls: FallData | None = None,
-                        models: Any = None, best: Trial | None = None) -> tuple[dict | None, str | None]:
+                        gp_spec: ModelSpec | None = None, falls: FallData | None = None, models: Any = None,
+                        best: Trial | None = None, cov: np.ndarray | None = None) -> tuple[dict | None, str | None]:
         """The recommendation from this history: Random Search's is its best observed real point
         (theta_best of Algorithm 1); the GP methods' is :func:`mfgait.bo.recommend` with the study's model
         (``gp_spec``: a proposal's fitted hyperparameters, used as they are) and, in ``constraint`` mode,
@@ -471,7 +474,8 @@ class Study:
                 return None, "no real trial without a fall yet"
             return {"x": best.x.tolist(), "mean": None, "std": None, **observed}, None
         rec = recommend(self.bounds, self.model, X, delta, y, np.random.default_rng([self.seed, number, 1]),
-                        falls=falls, options=self.method_options, gp_spec=gp_spec, models=models)
+                        falls=falls, options=self.method_options, gp_spec=gp_spec, models=models,
+                        covariates=cov)
         return {**dict(rec), **observed}, None
 
     @property
@@ -504,7 +508,8 @@ class Study:
 
     def _setup(self) -> model_view.ModelSetup:
         return model_view.ModelSetup(self.bounds, dict(self.sources), self.model, self.model_options,
-                                     len(self._params), self.fall_mode)
+                                     len(self._params), self.fall_mode,
+                                     history.offsets_protocol(self.options))
 
     def fitted_model(self) -> ModelSpec:
         """The hyperparameters of the newest proposal (its ``fitted_spec``), or the study's fixed model."""
@@ -514,9 +519,11 @@ class Study:
     def recommend(self) -> dict | None:
         """The recommendation from all complete trials now (what the next ``ask`` would store)."""
         X, delta, y, falls = self.model_data()
-        spec = self.model_for_fit()
+        spec, done = self.model_for_fit(), self.complete_trials()
+        cov = history.study_covariates(self.options, done, self.fall_mode, history.declined_at(self.trials))
         gp_spec = ModelSpec.from_dict(dict(spec.fit_start)) if spec.fit_start else None
-        rec, _ = self._recommendation(X, delta, y, self._store.next_number(), gp_spec, falls, best=self.best_real())
+        rec, _ = self._recommendation(X, delta, y, self._store.next_number(), gp_spec, falls, best=self.best_real(),
+                                      cov=cov)
         return None if rec is None else _jsonable(rec)
 
     # ------------------------------------------------------------------ tell / fail / abandon

@@ -33,6 +33,9 @@ class ModelConfig:
     s_tot_given: bool = False
     transform: str | None = None  # "log" (GP of log J) or "identity"; None: log with falls = constraint
     coupling: str = _SPEC.coupling  # "shared" (4.20); "fitted": rho fitted, independent model if it predicts better
+    # under an active [protocol]: the trial's disturbance class as an input of the cost model (a fitted offset
+    # per class and source, mfgait.bo.covariate_offsets), the objective the protocol's expected cost
+    disturbance_offsets: bool = True
 
 
 def parse_model(data: Any, path: Path, n_parameters: int) -> ModelConfig:
@@ -53,6 +56,7 @@ def parse_model(data: Any, path: Path, n_parameters: int) -> ModelConfig:
         s_tot_given=mt.has("s_tot"),
         transform=mt.string("transform", d.transform, TRANSFORMS),
         coupling=mt.string("coupling", d.coupling, COUPLINGS),
+        disturbance_offsets=mt.boolean("disturbance_offsets", d.disturbance_offsets),
     )
     if model.kappa > 1:
         raise mt.error("kappa", model.kappa, "must be in [0, 1] (Eq. 5.13)")
