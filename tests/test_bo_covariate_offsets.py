@@ -34,38 +34,64 @@ def _data(rng: np.random.Generator, n: int, m: int, beta_sim: np.ndarray, beta_r
     return X, delta, C, z
 
 
-def test_posterior_mean_equals_the_gp_with_the_basis_in_its_kernel():
+def _reference_nuisance(gp, X, delta, C, s_sim, s_err, eta):
+    """M written out entry by entry (module docstring): (c_i . c_j)(s_sim^2 + d_i d_j s_err^2 + eta^2 k_ij)."""
+    n = X.shape[0]
+    M = np.zeros((n, n))
+    for i in range(n):
+        for j in range(n):
+            k = gp.kernel(X[i:i + 1], delta[i:i + 1], X[j:j + 1], delta[j:j + 1])[0, 0]
+            M[i, j] = C[i] @ C[j] * (s_sim**2 + delta[i] * delta[j] * s_err**2 + eta**2 * k)
+    return M
+
+
+@pytest.mark.parametrize("eta", [0.0, 1.0])
+def test_posterior_equals_the_gp_with_the_class_terms_in_its_kernel(eta):
+    """The objective's posterior (covariates 0) against the dense GP whose kernel has the class terms (R&W
+    Sec. 2.7 with the basis in the kernel; with eta > 0 also the class landscapes): mean and variance of the GP
+    given ``noise_cov``, the mean of the plug-in (adjusted data), and the offsets' posterior mean."""
     rng = np.random.default_rng(0)
     m = 4
     X, delta, C, z = _data(rng, 40, m, rng.normal(size=m), 0.5 * rng.normal(size=m))
     gp = SPEC.build_gp(BOUNDS)
-    off = fit_offsets(gp, X, delta, z, C, SPEC.std_sim, SPEC.std_err)
+    off = fit_offsets(gp, X, delta, z, C, SPEC.std_sim, SPEC.std_err, interaction=eta)
+    M = _reference_nuisance(gp, X, delta, C, SPEC.std_sim, SPEC.std_err, eta)
+    np.testing.assert_allclose(off.noise_cov, M, rtol=1e-10, atol=1e-12)
+    exact = SPEC.build_gp(BOUNDS).fit(X, delta, z, noise_cov=off.noise_cov)
     adjusted = SPEC.build_gp(BOUNDS).fit(X, delta, z - off.shift)
-    # the reference: kernel k + A B A' (dense inverse), the test points at covariates 0
-    A = np.hstack([C, delta[:, None] * C])
-    B = np.diag(np.r_[np.full(m, SPEC.std_sim**2), np.full(m, SPEC.std_err**2)])
-    K = gp.kernel(X, delta, X, delta) + np.diag(gp.noise_var(delta)) + A @ B @ A.T
+    K = gp.kernel(X, delta, X, delta) + np.diag(gp.noise_var(delta)) + M
+    Kinv = np.linalg.inv(K)
     Xs = rng.uniform(size=(25, 2))
     for d in (0.0, 1.0):
         ds = np.full(25, d)
         ks = gp.kernel(X, delta, Xs, ds)
-        ref = gp.prior_mean(ds) + ks.T @ np.linalg.solve(K, z - gp.prior_mean(delta))
-        np.testing.assert_allclose(adjusted.predict_mean(Xs, ds), ref, rtol=1e-8, atol=1e-10)
-    # beta's posterior mean: B A' K^-1 r
-    beta_ref = B @ A.T @ np.linalg.solve(K, z - gp.prior_mean(delta))
+        ref_mean = gp.prior_mean(ds) + ks.T @ Kinv @ (z - gp.prior_mean(delta))
+        ref_var = gp.kernel.diag(Xs, ds) - np.einsum("ij,ik,kj->j", ks, Kinv, ks)
+        mean, var = exact.predict(Xs, ds)
+        np.testing.assert_allclose(mean, ref_mean, rtol=1e-8, atol=1e-10)
+        np.testing.assert_allclose(var, ref_var, rtol=1e-6, atol=1e-10)
+        np.testing.assert_allclose(adjusted.predict_mean(Xs, ds), ref_mean, rtol=1e-8, atol=1e-10)
+    A = np.hstack([C, delta[:, None] * C])
+    B = np.diag(np.r_[np.full(m, SPEC.std_sim**2), np.full(m, SPEC.std_err**2)])
+    beta_ref = B @ A.T @ Kinv @ (z - gp.prior_mean(delta))
     np.testing.assert_allclose(np.r_[off.beta_sim, off.beta_real], beta_ref, rtol=1e-8, atol=1e-10)
+    if eta > 0:  # the class landscapes widen the objective's posterior against the offsets alone
+        alone = fit_offsets(gp, X, delta, z, C, SPEC.std_sim, SPEC.std_err, interaction=0.0)
+        narrow = SPEC.build_gp(BOUNDS).fit(X, delta, z, noise_cov=alone.noise_cov).predict(Xs, np.ones(25))[1]
+        assert np.all(exact.predict(Xs, np.ones(25))[1] >= narrow - 1e-12)
 
 
 def test_known_offsets_are_recovered_from_draws():
-    """Monte Carlo: over 40 datasets of 150 observations the mean posterior offset is within 3 standard errors
-    of the offsets the data were drawn with (centred: the covariates only identify differences of classes)."""
+    """Monte Carlo: over 40 datasets of 150 observations (drawn from the offsets-only model) the mean posterior
+    offset of that model is within 3 standard errors of the offsets the data were drawn with (centred: the
+    covariates only identify differences of classes)."""
     rng = np.random.default_rng(1)
     m = 3
     beta_sim, beta_real = np.array([-0.8, 0.1, 1.2]), np.array([0.4, -0.2, 0.0])
     est = []
     for _ in range(40):
         X, delta, C, z = _data(rng, 150, m, beta_sim, beta_real)
-        off = fit_offsets(SPEC.build_gp(BOUNDS), X, delta, z, C, SPEC.std_sim, SPEC.std_err)
+        off = fit_offsets(SPEC.build_gp(BOUNDS), X, delta, z, C, SPEC.std_sim, SPEC.std_err, interaction=0.0)
         est.append(np.r_[off.beta_sim - off.beta_sim.mean(), off.beta_real - off.beta_real.mean()])
     est = np.array(est)
     truth = np.r_[beta_sim - beta_sim.mean(), beta_real - beta_real.mean()]
@@ -84,6 +110,10 @@ def test_models_take_the_effect_off_before_the_fit_and_the_recommendation_is_at_
     models = Models(pb)
     assert models.offsets is not None
     np.testing.assert_allclose(models.z, y - models.offsets.shift)
+    # the cost GP is the raw data with the class terms as correlated noise
+    ref = SPEC.build_gp(BOUNDS).fit(X, delta, y, noise_cov=models.offsets.noise_cov)
+    P = rng.uniform(size=(10, 2))
+    np.testing.assert_allclose(models.gp.predict(P, np.ones(10))[1], ref.predict(P, np.ones(10))[1])
     plain = Models(Problem(BOUNDS, {"sim": 1.0, "real": 3.0}, SPEC, X, delta, y, rng))
     assert plain.offsets is None and np.array_equal(plain.z, y)
     # the proposal records the offsets; a recommendation reusing its models must be given the same covariates
@@ -130,7 +160,7 @@ def test_study_covariates_from_stored_runs_and_real_trials():
     np.testing.assert_allclose(C[3], 0.0)  # a class outside the protocol
     C = history.disturbance_covariates([sim], "clip", classes, weights)  # clip: every run is in the cost
     np.testing.assert_allclose(C[0], np.array([1, 1, 1]) / 3.0 - w)
-    options = {"disturbance_offsets": {"classes": list(classes), "weights": list(weights)}}
+    options = {"disturbance_class": {"classes": list(classes), "weights": list(weights)}}
     assert history.study_covariates({}, [sim], "constraint") is None
     assert history.study_covariates(options, [sim], "constraint").shape == (1, 3)
 
@@ -144,12 +174,12 @@ def test_config_stores_the_protocol_for_the_cost_model_only_when_asked(tmp_path)
 
     examples = Path(__file__).resolve().parents[1] / "src" / "mfgait" / "examples"
     robust = load_config(examples / "foot2d_robust.toml", use_calibration=False)
-    opts = study_options(robust, "mfes")["disturbance_offsets"]
+    opts = study_options(robust, "mfes")["disturbance_class"]
     assert opts == {"classes": robust.protocol.disturbances, "weights": robust.protocol.weights}
     off = load_config(examples / "foot2d_robust.toml", use_calibration=False,
-                      overrides=["model.disturbance_offsets=false"])
-    assert "disturbance_offsets" not in study_options(off, "mfes")
+                      overrides=["model.disturbance_class=false"])
+    assert "disturbance_class" not in study_options(off, "mfes")
     flat = load_config(examples / "foot2d.toml", use_calibration=False)
-    assert "disturbance_offsets" not in study_options(flat, "mfes")
-    with pytest.raises(ConfigError, match="disturbance_offsets"):
-        load_config(examples / "foot2d_robust.toml", use_calibration=False, overrides=["model.disturbance_offsets=3"])
+    assert "disturbance_class" not in study_options(flat, "mfes")
+    with pytest.raises(ConfigError, match="disturbance_class"):
+        load_config(examples / "foot2d_robust.toml", use_calibration=False, overrides=["model.disturbance_class=3"])

@@ -156,7 +156,7 @@ def test_learn_draws_store_and_replay(tmp_path):
     # the cost model takes each trial's class as an input (bo.covariate_offsets): the proposals record the
     # fitted offsets, one per protocol class, and the strip's is above the undisturbed one's
     with Study.load(db) as s:
-        assert s.options["disturbance_offsets"]["classes"] == cfg.protocol.disturbances
+        assert s.options["disturbance_class"]["classes"] == cfg.protocol.disturbances
         offs = [t.info["covariate_offsets"] for t in s.trials if "covariate_offsets" in t.info]
     assert offs and all(len(o["sim"]) == len(cfg.protocol.disturbances) for o in offs)
     last = dict(zip(cfg.protocol.disturbances, offs[-1]["sim"], strict=True))

@@ -1,27 +1,30 @@
-"""Known per-trial covariates of the cost with a linear effect: the disturbance class a trial drew.
+"""Known per-trial covariates of the cost: the disturbance class a trial drew, with its effect on the cost.
 
 Under a trial protocol (``[protocol]``) every trial draws a disturbance (none, a strip, a push). A disturbed
 trial costs several times an undisturbed one, so a cost GP that does not see the class takes that spread for
 observation noise, and one real trial then says more about the disturbance it drew than about the gains. The
-class is known for every trial, so the cost model takes it as an input, additively:
+class is known for every trial, so the cost model takes it as an input:
 
-    z_i = f(x_i, delta_i) + c_i' beta_sim + delta_i c_i' beta_real + noise_i,
+    z_i = h(x_i, delta_i) + sum_c c_ic [beta_c + g_c(x_i) + delta_i (beta'_c + g'_c(x_i))] + noise_i,
 
-``f`` the multi-fidelity GP (4.20), ``c_i`` the trial's covariates (per class: the share of the trial's costed
-runs that drew it, minus the protocol's weight of the class) and independent priors
-``beta_sim ~ N(0, s_sim^2 I)``, ``beta_real ~ N(0, s_err^2 I)`` with the GP's own signal stds (a class may move
-the cost as much as the gains do; the real robot's offsets may differ from the simulation's as much as its
-costs do). This is a GP with explicit basis functions (Rasmussen and Williams, "Gaussian Processes for Machine
-Learning", 2006, Sec. 2.7; O'Hagan 1978): marginalizing beta adds ``A B A'`` to the Gram matrix,
-``A = [C, delta C]``, ``B = diag(s_sim^2, ..., s_err^2, ...)``.
+``h`` the multi-fidelity GP (4.20) of the protocol's expected cost, ``c_i`` the trial's covariates (per class:
+the share of the trial's costed runs that drew it, minus the protocol's weight of the class, so that ``c = 0``
+is the protocol's expectation) and independent priors: offsets ``beta_c ~ N(0, s_sim^2)``,
+``beta'_c ~ N(0, s_err^2)`` (the real robot's own; the GP's signal stds: a class may move the cost as much as
+the gains do) and class landscapes ``g_c``, ``g'_c``, GPs with ``h``'s kernel times ``INTERACTION^2``: how
+the gains change a class's cost (a strip makes stiff gains trip where undisturbed they walk best) may differ
+from the average landscape as much as that varies. Without the landscapes (``interaction=0``) this is a GP
+with explicit basis functions (Rasmussen and Williams, "Gaussian Processes for Machine Learning", 2006, Sec.
+2.7); with them, a multi-output GP whose outputs are the classes (intrinsic coregionalization, Alvarez,
+Rosasco and Lawrence 2012, Sec. 4.2).
 
-The objective is the protocol's expected cost, the covariates 0 (each class at its weight), where the basis
-terms vanish. The posterior mean of ``f`` there equals the plain GP's posterior mean conditioned on the
-adjusted data ``z - A beta_hat``, ``beta_hat = B A' (K + A B A')^-1 (z - m)`` the posterior mean of beta,
-because ``K^-1 (r - A beta_hat) = (K + A B A')^-1 r``. So Entropy Search, the source rule and the
-recommendation use the cost GP unchanged, on adjusted data. The posterior variance of ``f`` leaves out beta's
-own uncertainty (a plug-in of its posterior mean), which with tens of trials per class is small against the
-GP's.
+The class terms vanish at ``c = 0``, where the objective is, so for the GP of ``h`` they are correlated
+observation noise with covariance ``M = (C C') o (S + INTERACTION^2 K)`` (``K`` the multi-fidelity Gram
+matrix, ``S = s_sim^2 + delta delta' s_err^2``), absent at the points predicted:
+:meth:`mfgait.bo.gp.MultiFidelityGP.fit` takes it as ``noise_cov``, so the posterior of ``h`` (mean and
+variance) is exact. The hyperparameter fit sees the data less the class terms' posterior mean,
+``z - M (K + N + M)^-1 (z - m)`` (a GP on those adjusted data has the same posterior mean of ``h``, since
+``(K + N)^-1 (r - M (K + N + M)^-1 r) = (K + N + M)^-1 r``).
 """
 
 from __future__ import annotations
@@ -37,12 +40,14 @@ from mfgait.bo.spec import ModelSpec
 
 @dataclass(frozen=True)
 class CovariateOffsets:
-    """The posterior mean of the covariates' effects: ``beta_sim`` and ``beta_real`` (one per covariate, GP
-    units), and ``shift`` = ``A beta_hat`` per observation, what :func:`fit_offsets` takes off the data."""
+    """The class terms' posterior mean: the offsets ``beta_sim`` and ``beta_real`` (one per covariate, GP
+    units), ``shift`` (all class terms at each observation: what the hyperparameter fit's data leave out) and
+    ``noise_cov``, the terms' prior covariance M at the observations (the cost GP's correlated noise)."""
 
     beta_sim: np.ndarray
     beta_real: np.ndarray
     shift: np.ndarray
+    noise_cov: np.ndarray
 
     def info(self) -> dict[str, list[float]]:
         return {"sim": [float(v) for v in self.beta_sim], "real": [float(v) for v in self.beta_real]}
@@ -60,29 +65,50 @@ def check_covariates(C: np.ndarray | None, n: int) -> np.ndarray | None:
     return C if C.shape[1] else None
 
 
+#: the class landscapes' std relative to the cost model's (module docstring): as large, a wide prior the data
+#: narrow (a choice made before any learning run with it, for the reason given there)
+INTERACTION = 1.0
+
+
+def nuisance_cov(gp: MultiFidelityGP, X: np.ndarray, delta: np.ndarray, C: np.ndarray, std_sim: float,
+                 std_err: float, interaction: float = INTERACTION) -> np.ndarray:
+    """``M = (C C') o (s_sim^2 + delta delta' s_err^2 + interaction^2 K)`` (module docstring), K the prior
+    covariance of ``gp`` at (X, delta)."""
+    X = np.asarray(X, dtype=float).reshape(-1, gp.dim)
+    delta = np.asarray(delta, dtype=float).reshape(-1)
+    C = np.asarray(C, dtype=float)
+    M = float(std_sim) ** 2 + np.outer(delta, delta) * float(std_err) ** 2
+    if interaction:
+        M = M + float(interaction) ** 2 * gp.kernel(X, delta, X, delta)
+    M *= C @ C.T
+    return M
+
+
 def fit_offsets(gp: MultiFidelityGP, X: np.ndarray, delta: np.ndarray, z: np.ndarray, C: np.ndarray,
-                std_sim: float, std_err: float) -> CovariateOffsets:
-    """The posterior mean of beta (module docstring) under the prior of ``gp`` (its kernel, means and noises;
-    the same Gram diagonal as :meth:`MultiFidelityGP.fit`), with prior stds ``std_sim`` (shared effect) and
-    ``std_err`` (the real source's own effect)."""
+                std_sim: float, std_err: float, interaction: float = INTERACTION) -> CovariateOffsets:
+    """The class terms' posterior mean under the prior of ``gp`` (its kernel, means and noises; the same Gram
+    diagonal as :meth:`MultiFidelityGP.fit`): ``shift = M S^-1 (z - m)`` at the observations, and the offsets'
+    ``beta = b A' S^-1 (z - m)`` (``A = [C, delta C]``), ``S = K + N + M``."""
     X = np.asarray(X, dtype=float).reshape(-1, gp.dim)
     delta = np.asarray(delta, dtype=float).reshape(-1)
     z = np.asarray(z, dtype=float).reshape(-1)
     C = np.asarray(C, dtype=float)
     m = C.shape[1]
     if X.shape[0] == 0:
-        return CovariateOffsets(np.zeros(m), np.zeros(m), np.zeros(0))
+        return CovariateOffsets(np.zeros(m), np.zeros(m), np.zeros(0), np.zeros((0, 0)))
     K = gp.kernel(X, delta, X, delta)
     floor = gp.noise_floor_rel * float(np.mean(np.diag(K)))
     K[np.diag_indices_from(K)] += np.maximum(gp.noise_var(delta), floor)
+    M = nuisance_cov(gp, X, delta, C, std_sim, std_err, interaction)
+    L, _ = robust_cholesky(K + M)
+    w = cho_solve((L, True), z - gp.prior_mean(delta))
     A = np.hstack([C, delta[:, None] * C])
     b = np.concatenate([np.full(m, float(std_sim) ** 2), np.full(m, float(std_err) ** 2)])
-    L, _ = robust_cholesky(K + (A * b) @ A.T)
-    beta = b * (A.T @ cho_solve((L, True), z - gp.prior_mean(delta)))
-    return CovariateOffsets(beta[:m], beta[m:], A @ beta)
+    beta = b * (A.T @ w)
+    return CovariateOffsets(beta[:m], beta[m:], M @ w, M)
 
 
 def offsets_under(spec: ModelSpec, bounds: np.ndarray, X: np.ndarray, delta: np.ndarray, z: np.ndarray,
                   C: np.ndarray) -> CovariateOffsets:
-    """:func:`fit_offsets` under the GP of ``spec`` (GP units), with its signal stds as the effects' prior stds."""
+    """:func:`fit_offsets` under the GP of ``spec`` (GP units), with its signal stds as the offsets' prior stds."""
     return fit_offsets(spec.build_gp(bounds), X, delta, z, C, spec.std_sim, spec.std_err)

@@ -109,8 +109,13 @@ class MultiFidelityGP:
         return X, delta
 
     # ------------------------------------------------------------------ fit / predict
-    def fit(self, X: np.ndarray, delta: np.ndarray, y: np.ndarray) -> MultiFidelityGP:
-        """Condition on observations y at (X, delta); X (n, d), delta (n,) in {0, 1}, y (n,)."""
+    def fit(self, X: np.ndarray, delta: np.ndarray, y: np.ndarray, noise_cov: np.ndarray | None = None
+            ) -> MultiFidelityGP:
+        """Condition on observations y at (X, delta); X (n, d), delta (n,) in {0, 1}, y (n,).
+
+        ``noise_cov`` (optional, (n, n) positive semi-definite): a covariance of the observations beyond the
+        sources' noise, absent at the points predicted (correlated observation noise, e.g. the disturbance
+        classes of :mod:`mfgait.bo.covariate_offsets`); it enters the Gram matrix only."""
         X, delta = self._check(X, delta)
         y = np.asarray(y, dtype=float).reshape(-1)
         if y.shape[0] != X.shape[0]:
@@ -122,6 +127,11 @@ class MultiFidelityGP:
         K = self.kernel(X, delta, X, delta)
         floor = self.noise_floor_rel * (float(np.mean(np.diag(K))) if X.shape[0] else 0.0)
         K[np.diag_indices_from(K)] += np.maximum(self.noise_var(delta), floor)
+        if noise_cov is not None:
+            noise_cov = np.asarray(noise_cov, dtype=float)
+            if noise_cov.shape != K.shape or not np.all(np.isfinite(noise_cov)):
+                raise ValueError(f"noise_cov must be a finite {K.shape} matrix, got shape {noise_cov.shape}")
+            K += noise_cov
         self.L, self.jitter = robust_cholesky(K)
         self.resid = y - self.prior_mean(delta)
         self.alpha = cho_solve((self.L, True), self.resid) if X.shape[0] else np.zeros(0)

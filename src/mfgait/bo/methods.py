@@ -43,6 +43,7 @@ from mfgait.bo.options import (
     RandomOptions,
     options_for,
 )
+from mfgait.bo.problem import Problem
 from mfgait.bo.random_search import random_search_step
 from mfgait.bo.safety import NoSafety, Safety
 from mfgait.bo.source_rule import sim_threshold
@@ -66,27 +67,6 @@ class Proposal:
     source: str
     info: dict = field(default_factory=dict)
     models: Models | None = field(default=None, repr=False, compare=False)
-
-
-@dataclass
-class Problem:
-    """Everything a method sees: the box, the source costs u_i, the cost model's spec (cost units), the
-    known-cost history (X, delta, y), the rng, and the fall outcomes (None: no fall model). The settings are
-    the method's (its options object), not the problem's."""
-
-    bounds: np.ndarray
-    costs: dict[str, float]
-    spec: ModelSpec
-    X: np.ndarray
-    delta: np.ndarray
-    y: np.ndarray
-    rng: np.random.Generator
-    falls: FallData | None = None
-    gp_spec: ModelSpec | None = None  # hyperparameters already in GP units (no transform, no refit)
-    pending: tuple[np.ndarray, np.ndarray] | None = None  # (X_p, delta_p) still out: kriging believer
-    # (n, m) known covariates of the observations with a linear effect on the cost, the objective at 0 (the
-    # trial's disturbance class under a protocol, mfgait.bo.covariate_offsets); None: none
-    covariates: np.ndarray | None = None
 
 
 def fitted_spec(spec: ModelSpec, bounds: np.ndarray, X: np.ndarray, delta: np.ndarray, y: np.ndarray) -> ModelSpec:
@@ -134,7 +114,8 @@ class Models:
             self.offsets = offsets_under(self.spec, pb.bounds, pb.X, pb.delta, self.z_raw, cov)
             self.z = self.z_raw - self.offsets.shift
         self.fantasized: list[dict[str, Any]] = []
-        self.gp_complete: MultiFidelityGP = self.spec.build_gp(pb.bounds).fit(pb.X, pb.delta, self.z)
+        off = self.offsets  # with covariates: the raw data, the class terms as correlated noise (exact posterior)
+        self.gp_complete: MultiFidelityGP = self._cost_gp(pb, pb.X, pb.delta, self.z if off is None else self.z_raw, 0)
         self.gp: MultiFidelityGP = self.gp_complete
         if pb.pending is not None and len(pb.pending[1]):
             # the pending points at their believed values (GP units), with the hyperparameters fitted on the
@@ -144,7 +125,8 @@ class Models:
             cost = cost_transform.to_cost(self.transform, believed, np.zeros_like(believed))
             self.fantasized = [{"source": "real" if int(dp) == 1 else "sim", "value": float(c), "value_gp": float(b)}
                                for dp, c, b in zip(pb.pending[1], cost["median"], believed, strict=True)]
-            self.gp = self.spec.build_gp(pb.bounds).fit(Xf, df, zf)
+            zf = zf if off is None else np.concatenate([self.z_raw, believed])  # believed values: no class terms
+            self.gp = self._cost_gp(pb, Xf, df, zf, len(believed))
         self.safety: NoSafety = NoSafety()
         self.budget: BudgetState | None = None  # with a fall budget (ModelOptions.fall_budget a BudgetState)
         self.fall_info: dict[str, Any] = {}
@@ -178,6 +160,10 @@ class Models:
                                            "p_probe_fall": self.safety.p_probe_fall}
                 if pgp.fall_fit is not None:
                     self.fall_info["probe"]["fit"] = pgp.fall_fit.info()
+
+    def _cost_gp(self, pb: Problem, X: np.ndarray, delta: np.ndarray, z: np.ndarray, n_extra: int) -> MultiFidelityGP:
+        cov = None if self.offsets is None else np.pad(self.offsets.noise_cov, ((0, n_extra), (0, n_extra)))
+        return self.spec.build_gp(pb.bounds).fit(X, delta, z, noise_cov=cov)
 
     def complete(self) -> Models:
         """These models without the pending points: the cost GP ``gp_complete`` (the same object when

@@ -124,9 +124,9 @@ def propose(
     :mod:`mfgait.bo.fantasy`, in GP units with the hyperparameters fitted on the complete data); ``info``
     then holds ``fantasized`` (per pending point: ``source``, ``value`` in cost units (the predicted median),
     ``value_gp``). Random Search ignores it. ``covariates`` (optional, (n, m), one row per row of X): known
-    inputs of the observations with a linear effect on the cost, the objective at covariates 0 (a protocol's
-    disturbance classes, :mod:`mfgait.bo.covariate_offsets`); ``info["covariate_offsets"]`` then holds their
-    fitted effects.
+    inputs of the observations (a protocol's disturbance classes, :mod:`mfgait.bo.covariate_offsets`: an offset
+    and a landscape per class), the objective at covariates 0; ``info["covariate_offsets"]`` then holds the
+    fitted offsets.
 
     ``mfes``: argmax over theta and source i of ``dH_i(theta) / u_i`` (4.21), ``u_i = costs[i]``;
     ``es``: argmax of ``dH_real`` (4.18); ``ei``: argmax of the real-source EI; ``random``: Algorithm 1.

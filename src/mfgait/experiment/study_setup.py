@@ -104,8 +104,8 @@ def study_options(cfg: ExperimentConfig, method: str) -> dict[str, Any]:
             opts["fall_model"] = fm
         if cfg.safety.fall_budget is not None:  # the budget, and real trials placed where they teach
             opts.update(fall_budget=cfg.safety.fall_budget, real_teach=True)
-    if cfg.protocol.active and cfg.model.disturbance_offsets:  # the trial's disturbance class, a cost model input
-        opts["disturbance_offsets"] = {"classes": list(cfg.protocol.disturbances),
+    if cfg.protocol.active and cfg.model.disturbance_class:  # the trial's disturbance class, a cost model input
+        opts["disturbance_class"] = {"classes": list(cfg.protocol.disturbances),
                                        "weights": list(cfg.protocol.weights or [1.0] * len(cfg.protocol.disturbances))}
     if method == "random":
         opts["rho"] = 0.125
@@ -191,7 +191,7 @@ _KEPT_OPTIONS = (("p_fall_real", "[safety] p_fall_real"), ("p_fall_recommend", "
                  ("p_probe_fall", "[safety] p_probe_fall"), ("p_safe", "[safety] p_safe"),
                  ("fall_model", "[safety] fit_fall_model"),
                  ("transform", "[model] transform"), ("source_rule", "[sources] rule"),
-                 ("disturbance_offsets", "[model] disturbance_offsets"))
+                 ("disturbance_class", "[model] disturbance_class"))
 
 
 def kept_settings(cfg: ExperimentConfig, study: Study, method: str) -> list[tuple[str, Any, Any]]:
@@ -202,9 +202,9 @@ def kept_settings(cfg: ExperimentConfig, study: Study, method: str) -> list[tupl
     now, stored = study_options(cfg, method), study.options
     for key, name in _KEPT_OPTIONS:
         a, b = stored.get(key), now.get(key)
-        # a key missing in an older study means its default then (fall_model and disturbance_offsets are stored
+        # a key missing in an older study means its default then (fall_model and disturbance_class are stored
         # only when set)
-        if a != b and (key in stored or key in ("fall_model", "disturbance_offsets")):
+        if a != b and (key in stored or key in ("fall_model", "disturbance_class")):
             out.append((name, a, b))
     st_now, st_old = cfg.stop_rule().to_dict(), study.stop.to_dict()
     out += [(f"[stop] {k}", st_old.get(k), v) for k, v in st_now.items() if st_old.get(k) != v]

@@ -107,9 +107,9 @@ def model_data(done: Sequence[Trial], d: int, mode: str, declined: Sequence[Tria
 
 
 def offsets_protocol(options: Mapping[str, Any]) -> tuple[tuple[str, ...], tuple[float, ...]] | None:
-    """``options["disturbance_offsets"]`` as (classes, weights), or None when the study has none (the cost
+    """``options["disturbance_class"]`` as (classes, weights), or None when the study has none (the cost
     model then does not take the disturbance class as an input)."""
-    o = options.get("disturbance_offsets")
+    o = options.get("disturbance_class")
     if not isinstance(o, Mapping) or not o.get("classes"):
         return None
     classes = tuple(str(c) for c in o["classes"])
@@ -168,7 +168,7 @@ def disturbance_covariates(trials: Sequence[Trial], mode: str, classes: Sequence
 def study_covariates(options: Mapping[str, Any], done: Sequence[Trial], mode: str, declined: Sequence[Trial] = ()
                      ) -> np.ndarray | None:
     """The covariates of the cost data of :func:`model_data` (its rows, in its order) when the study's option
-    ``disturbance_offsets`` makes the cost model take each trial's disturbance class as an input
+    ``disturbance_class`` makes the cost model take each trial's disturbance class as an input
     (:func:`disturbance_covariates`, :mod:`mfgait.bo.covariate_offsets`); None without it."""
     protocol = offsets_protocol(options)
     if protocol is None:

@@ -59,7 +59,7 @@ class ModelSetup:
     d: int
     fall_mode: str
     # the protocol's (classes, weights) when the cost model takes a trial's disturbance class as an input
-    # (study option ``disturbance_offsets``, mfgait.bo.covariate_offsets); None: it does not
+    # (study option ``disturbance_class``, mfgait.bo.covariate_offsets); None: it does not
     protocol: tuple[tuple[str, ...], tuple[float, ...]] | None = None
 
 

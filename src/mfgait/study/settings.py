@@ -21,7 +21,7 @@ from mfgait.study.trial import StudyInputError
 #: what a study keeps in its ``options`` that is not a setting of its method: the experiment config, the
 #: penalty, the fall mode, a real evaluation's setup (``mfgait.report.eval_real``) and the protocol whose
 #: disturbance classes the cost model takes as an input (``mfgait.study.history.offsets_protocol``)
-STUDY_KEYS = ("config", "penalty", "falls", "evaluation", "disturbance_offsets")
+STUDY_KEYS = ("config", "penalty", "falls", "evaluation", "disturbance_class")
 
 
 def method_entries(method: str, options: Mapping[str, Any]) -> dict[str, Any]:

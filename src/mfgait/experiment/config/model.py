@@ -35,7 +35,7 @@ class ModelConfig:
     coupling: str = _SPEC.coupling  # "shared" (4.20); "fitted": rho fitted, independent model if it predicts better
     # under an active [protocol]: the trial's disturbance class as an input of the cost model (a fitted offset
     # per class and source, mfgait.bo.covariate_offsets), the objective the protocol's expected cost
-    disturbance_offsets: bool = True
+    disturbance_class: bool = True
 
 
 def parse_model(data: Any, path: Path, n_parameters: int) -> ModelConfig:
@@ -56,7 +56,7 @@ def parse_model(data: Any, path: Path, n_parameters: int) -> ModelConfig:
         s_tot_given=mt.has("s_tot"),
         transform=mt.string("transform", d.transform, TRANSFORMS),
         coupling=mt.string("coupling", d.coupling, COUPLINGS),
-        disturbance_offsets=mt.boolean("disturbance_offsets", d.disturbance_offsets),
+        disturbance_class=mt.boolean("disturbance_class", d.disturbance_class),
     )
     if model.kappa > 1:
         raise mt.error("kappa", model.kappa, "must be in [0, 1] (Eq. 5.13)")
