@@ -346,3 +346,21 @@ def test_snapshot_uses_the_map_refit_when_the_spec_fits(tmp_path):
     grid = np.column_stack([G0.ravel(), G1.ravel()])
     m_fit, _ = fitted.build_gp(data.bounds).fit(X, delta, y).predict(grid, np.ones(len(grid), dtype=int))
     np.testing.assert_allclose(snap.mean.ravel(), m_fit, rtol=1e-10)
+
+
+def test_no_recommendation_now_is_none_not_an_older_stored_one():
+    """After a real fall the study's models may accept no point: the recommendation is then none. An older
+    stored one (from before the fall) is what the models no longer accept, and must not be shown or evaluated
+    as the study's; only data without a recomputed recommendation fall back to the newest stored one."""
+    from mfgait.report.build import study_recommendation
+
+    stored = {"x": [0.4, 0.15], "mean": 0.05, "std": 0.01}
+    trials = [TrialRecord(0, {"a": 0.4, "b": 0.15}, "sim", "complete", 1.0, {"recommendation": stored}),
+              TrialRecord(1, {"a": 0.5, "b": 0.5}, "real", "complete", 2.0, {"recommendation": {"x": None}})]
+    data = StudyData("x.db", ["a", "b"], np.array([[0, 1], [0, 1]], float), "mfes", ModelSpec(), StopRule(), None,
+                     trials, {"sim": 1.0, "real": 3.0})
+    assert study_recommendation(data)["x"] == stored["x"]  # hand-built data: the newest stored one
+    data.extra["recommendation_now"] = {"x": None, "safe": False, "note": "no point with P_real(fall) <= 0.05 yet"}
+    assert study_recommendation(data) is None
+    data.extra["recommendation_now"] = {"x": [0.3, 0.3], "mean": 0.04}
+    assert study_recommendation(data)["x"] == [0.3, 0.3]

@@ -37,13 +37,17 @@ def study_recommendation(data: StudyData) -> dict | None:
 
     For a loaded study this is :meth:`mfgait.study.Study.recommend` (what its next ``ask`` would store: the
     optimizer's own models, with the fall constraint in ``constraint`` mode). Random Search returns its best
-    real point (Algorithm 1) among the trials that did not fall. Otherwise (no recommendation now, e.g. no
-    point safe enough yet, or data built by hand): the recommendation stored with the newest trial that has
-    one. It is never recomputed here with another model than the optimizer's.
+    real point (Algorithm 1) among the trials that did not fall. When the study's own models find no point
+    safe enough now (a recomputed recommendation without ``x``, e.g. after a real fall), there is none: an
+    older stored one is what the models no longer accept, and must not be shown or evaluated as the study's.
+    Only without a recomputed one (data built by hand): the recommendation stored with the newest trial that
+    has one. It is never recomputed here with another model than the optimizer's.
     """
     now = data.extra.get("recommendation_now")
     if isinstance(now, dict) and now.get("x") is not None:
         return dict(now, origin="recomputed by the study from all complete trials")
+    if isinstance(now, dict) and data.method != "random":
+        return None
     if data.method == "random":
         best = summarize(data).best_real  # never a trial in which the robot fell
         if best is None:
