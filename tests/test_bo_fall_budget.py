@@ -126,3 +126,26 @@ def test_toy_study_spends_its_budget_as_stated_and_shows_it(tmp_path):
     assert doc["fall_budget"]["spent"] == pytest.approx(st.spent)
     rows = "".join(_summary_rows(s.param_names, {"fall_budget": st.to_dict()}))
     assert "fall budget" in rows and f"{st.spent:.2g}"[:3] in rows
+
+
+def test_real_only_es_never_proposes_a_trial_its_budget_does_not_cover(tmp_path):
+    """Real-only ES has no simulation to fall back on. Under a fall budget its real trials stay within what the
+    budget still covers (the sum of their predicted P_real(fall) at most the budget plus the certain tail), and
+    when no candidate is covered the study stops with that reason instead of proposing one (it used to take the
+    least risky candidate, at any risk)."""
+    import io
+
+    from mfgait.study import Study
+    from toy_fall_study import learn_toy_fall_study
+
+    out = io.StringIO()
+    learn_toy_fall_study(tmp_path, max_real=30, safety={"fall_budget": 0.5}, out=out, method="es", real_fall_norm=4.5)
+    s = Study.load(tmp_path / "toy.db")
+    real = [t for t in s.complete_trials() if t.source == "real" and t.origin == "proposed"]
+    p = [float(t.info["p_fall"]) for t in real]
+    for t in real[1:]:  # the first one is the uniform first point of an empty history
+        fb = t.info["fall_budget"]
+        assert t.info["p_fall"] <= max(fb["remaining"], fb["p_certain"]) + 1e-12, t.info["real_reason"]
+    assert len(real) >= 3 and sum(p[1:]) <= 0.5 + 30 * certain(0.5, 30) + 1e-12
+    assert len(real) < 30 and s.stop_reason.startswith("the fall budget allows no real trial"), s.stop_reason
+    assert "stopped: the fall budget allows no real trial" in out.getvalue()

@@ -43,3 +43,11 @@ class RepeatedFailures(BackendError):
 
 class AbortRequested(MfgaitError):
     """The operator asked to abort the current real trial (the trial becomes abandoned)."""
+
+
+class ProposalRefused(MfgaitError):
+    """A method has no query it may make: no real trial within the study's fall budget and no informative
+    simulation (:meth:`mfgait.bo.methods.ModelMethod._real_fallback`). The study records the reason as its stop
+    reason; the learning loops stop there."""
+
+    exit_status = 3

@@ -30,7 +30,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from mfgait.bo import METHODS, ModelSpec, StopRule
-from mfgait.errors import ConfigError, MfgaitError
+from mfgait.errors import ConfigError, MfgaitError, ProposalRefused
 from mfgait.study import Study, info_keys
 
 SIM_METHODS = ("mfes",)
@@ -134,7 +134,10 @@ def _loop(study: Study, problem: Any, trace: list[dict], ask_seconds: list[float
     cum_cost, n_real, n_sim, best_real = 0.0, 0, 0, math.inf
     while study.should_stop() is None:
         t0 = time.perf_counter()
-        trial = study.ask()
+        try:
+            trial = study.ask()
+        except ProposalRefused:  # no real trial the fall budget covers: the stop (study.stop_reason)
+            break
         if trial.origin == "proposed":
             ask_seconds.append(time.perf_counter() - t0)
             if trace:

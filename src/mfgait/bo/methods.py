@@ -48,7 +48,7 @@ from mfgait.bo.random_search import random_search_step
 from mfgait.bo.safety import NoSafety, Safety
 from mfgait.bo.source_rule import sim_threshold
 from mfgait.bo.spec import ModelSpec
-from mfgait.errors import ConfigError
+from mfgait.errors import ConfigError, ProposalRefused
 
 REPEAT_RADIUS = 0.05  # box widths: a real trial this close to an earlier one repeats it (the issue's measure)
 N_EXPANDERS = 6  # candidate expanders tried per real proposal (each refits the fall classifier once)
@@ -287,10 +287,27 @@ class ModelMethod(Method):
 
     def _real_fallback(self, pb: Problem, models: Models, acq, cand: np.ndarray, floor: float = 0.0
                        ) -> tuple[np.ndarray, float, dict, str]:
-        """No candidate is safe enough for a real query and there is no simulation source: the acquisition's
-        argmax among the points more likely to walk than to fall (P_real <= p_safe), else the least risky."""
+        """No candidate is safe enough for a real query and no informative simulation source: the argmax among
+        the points more likely to walk than to fall (P_real <= p_safe), else the least risky. With a fall budget
+        only among the points it still covers (P_real <= what is left; once spent, the "nearly certain" level),
+        and if none: :class:`~mfgait.errors.ProposalRefused`, the study's stop (never a trial it does not cover)."""
         s = models.safety
         p = s.p_fall(cand)
+        st = models.budget
+        if st is not None and s.active:
+            cover = st.p_certain if st.exhausted else min(s.p_safe, st.remaining)
+
+            def covered(P: np.ndarray) -> np.ndarray:
+                return s.p_fall(np.atleast_2d(P)) <= cover
+
+            r = self._maximize(pb, acq, cand, covered, floor)
+            if r is None:
+                raise ProposalRefused(
+                    f"the fall budget allows no real trial: the least risky candidate has P_real(fall) "
+                    f"{float(p.min()):.3f}, above the {cover:.3g} the budget still covers ({st.remaining:.3g} of "
+                    f"{st.budget:g} expected falls left), and no simulation would inform the real cost")
+            return (*r, f"no candidate with P_real(fall) <= {s.p_fall_real:g} and no simulation source: real query "
+                        f"among the points the fall budget still covers (P_real(fall) <= {cover:.3g})")
         loose = s.search_allowed(cand)
         if np.any(loose):
             r = self._maximize(pb, acq, cand, s.search_allowed, floor)

@@ -38,7 +38,7 @@ import time
 from typing import TextIO
 
 from mfgait import interrupts
-from mfgait.errors import AbortRequested, RepeatedFailures
+from mfgait.errors import AbortRequested, ProposalRefused, RepeatedFailures
 from mfgait.experiment.learner import MAX_CONSECUTIVE_FAILURES, Learner, LearnSummary
 from mfgait.experiment.study_setup import SimAsReal
 from mfgait.robot.base import RealBackend, RealRequest, RealResult
@@ -196,11 +196,14 @@ class AsyncLearner(Learner):
                 continue
             if self._job is None and study.should_stop() is not None:
                 break
-            with interrupts.deferred():  # a Ctrl-C waits for the proposal to be stored (see interrupts)
-                if self._job is None:
-                    trial = study.ask(new=True)
-                else:
-                    trial = study.ask(new=True, fantasize_pending=True, only_sources=("sim",))
+            try:
+                with interrupts.deferred():  # a Ctrl-C waits for the proposal to be stored (see interrupts)
+                    if self._job is None:
+                        trial = study.ask(new=True)
+                    else:
+                        trial = study.ask(new=True, fantasize_pending=True, only_sources=("sim",))
+            except ProposalRefused:  # no real trial the fall budget covers: the stop (study.stop_reason)
+                break
             if self._job is not None:
                 self.sims_during_real += 1
             if trial.source == "real":

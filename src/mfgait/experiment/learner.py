@@ -23,7 +23,7 @@ from mfgait import interrupts
 from mfgait.bo.cost_transform import band_of_moments
 from mfgait.bo.fall_calibration import FallCalibration
 from mfgait.bo.fall_calibration import check as check_fall_calibration
-from mfgait.errors import AbortRequested, ConfigError, MfgaitError, RepeatedFailures
+from mfgait.errors import AbortRequested, ConfigError, MfgaitError, ProposalRefused, RepeatedFailures
 from mfgait.experiment import costing
 from mfgait.experiment.config import ExperimentConfig
 from mfgait.experiment.sim_eval import PROBE_STREAM, REAL_STREAM, SIM_STREAM, SimBatch, trial_seed
@@ -111,8 +111,11 @@ class Learner:
                 reason = study.should_stop()
                 if reason is not None:
                     break
-                with interrupts.deferred():  # a Ctrl-C waits for the proposal to be stored (see interrupts)
-                    trial = study.ask()
+                try:
+                    with interrupts.deferred():  # a Ctrl-C waits for the proposal to be stored (see interrupts)
+                        trial = study.ask()
+                except ProposalRefused:  # no real trial the fall budget covers: the stop (study.stop_reason)
+                    break
                 rerun = False
                 self.warn_no_real(trial)
             try:

@@ -14,6 +14,8 @@ import numpy as np
 
 from mfgait.bo import FallData
 from mfgait.bo.choices import FALL_MODES
+from mfgait.bo.fall_budget import BudgetState
+from mfgait.bo.fall_budget import state as budget_state
 from mfgait.study import info_keys
 from mfgait.study.trial import Trial
 
@@ -174,6 +176,23 @@ def study_covariates(options: Mapping[str, Any], done: Sequence[Trial], mode: st
     if protocol is None:
         return None
     return disturbance_covariates(cost_trials(done, mode, declined), mode, *protocol)
+
+
+def fall_budget_state(options: Mapping[str, Any], done: Sequence[Trial], max_real: int | None) -> BudgetState | None:
+    """The fall budget's state (:mod:`mfgait.bo.fall_budget`) after the complete trials ``done``, or None when
+    the study has no budget (option ``fall_budget``; the fall constraint only).
+
+    Spent: the stored ``p_fall`` of the real trials proposed under the fall constraint, plus the falls'
+    surprise; real trials left: ``max_real`` of the stop rule minus the real trials made (without
+    ``max_real``: the budget's default horizon)."""
+    b = options.get("fall_budget")
+    if b is None or options.get("falls") != "constraint":
+        return None
+    real = [t for t in done if t.source == "real" and t.info.get(info_keys.P_FALL) is not None]
+    n_real = sum(1 for t in done if t.source == "real")
+    left = None if max_real is None else max(0, int(max_real) - n_real)
+    return budget_state(float(b), [float(t.info[info_keys.P_FALL]) for t in real],
+                        [bool(t.user_attrs.get("fell")) for t in real], left, max_real)
 
 
 def last_kld_filtered(done: Sequence[Trial]) -> float | None:

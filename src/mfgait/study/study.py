@@ -37,9 +37,8 @@ import numpy as np
 
 from mfgait.bo import METHODS, FallData, ModelSpec, StopRule, kld_filter_update, propose, recommend
 from mfgait.bo.fall_budget import BudgetState
-from mfgait.bo.fall_budget import state as fall_budget_state
 from mfgait.bo.options import MethodOptions, ModelOptions
-from mfgait.errors import StorageError, TrialStateError
+from mfgait.errors import ProposalRefused, StorageError, TrialStateError
 from mfgait.jsonsafe import to_jsonable as _jsonable
 from mfgait.study import channel, declined, history, info_keys, model_view, settings, storage
 from mfgait.study.history import FALL_MODES, fall_outcome, probe_outcome
@@ -257,22 +256,10 @@ class Study:
         return history.model_data(done, len(self._params), self.fall_mode, history.declined_at(self.trials))
 
     def fall_budget(self, done: list[Trial] | None = None) -> BudgetState | None:
-        """The fall budget's state (:mod:`mfgait.bo.fall_budget`) after the complete trials ``done`` (default:
-        all), or None when the study has no budget (option ``fall_budget``; the fall constraint only).
-
-        Spent: the stored ``p_fall`` of the real trials proposed under the fall constraint, plus the falls'
-        surprise; real trials left: ``max_real`` of the stop rule minus the real trials made (without
-        ``max_real``: the budget's default horizon)."""
-        b = self.options.get("fall_budget")
-        if b is None or self.options.get("falls") != "constraint":
-            return None
+        """The fall budget's state after the complete trials ``done`` (default: all), or None without a budget
+        (:func:`.history.fall_budget_state`)."""
         done = self.complete_trials() if done is None else done
-        real = [t for t in done if t.source == "real" and t.info.get(info_keys.P_FALL) is not None]
-        n_real = sum(1 for t in done if t.source == "real")
-        horizon = self.stop.max_real
-        left = None if horizon is None else max(0, int(horizon) - n_real)
-        return fall_budget_state(float(b), [float(t.info[info_keys.P_FALL]) for t in real],
-                                 [bool(t.user_attrs.get("fell")) for t in real], left, horizon)
+        return history.fall_budget_state(self.options, done, self.stop.max_real)
 
     def best_real(self, done: list[Trial] | None = None) -> Trial | None:
         """The complete real trial with the lowest cost (the first one on ties) among those in which the robot
@@ -406,7 +393,12 @@ class Study:
         def run(o: MethodOptions) -> Any:
             return propose(self.method, bounds, dict(self.sources), spec, X, delta, y,
                            np.random.default_rng([self.seed, number]), o, **extra)
-        prop = declined.off_declined(self, run(opts), run, opts, skipped)  # off the trials the operator declined
+        try:
+            prop = declined.off_declined(self, run(opts), run, opts, skipped)  # off the trials the operator declined
+        except ProposalRefused as exc:  # no query the fall budget covers: the study's stop, with its reason
+            if not self.read_only:
+                self._store.record_stop_reason(str(exc))
+            raise
         fantasized = [{"number": t.number, **f}
                       for t, f in zip(pend, prop.info.pop(info_keys.FANTASIZED, []), strict=True)]
         t_prop = time.perf_counter() - t0
