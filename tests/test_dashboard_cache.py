@@ -162,9 +162,11 @@ def test_model_views_are_built_one_at_a_time_and_at_most_a_quarter_of_the_time(d
 
     monkeypatch.setattr(model, "model_view", slow)
     cache = model.ModelCache(wait=0.05)
-    t_end = time.monotonic() + 6.0
+    # until three builds have finished (not a fixed window: on a loaded machine a build takes seconds), at most 2 min
+    t_end, t_min = time.monotonic() + 120.0, time.monotonic() + 6.0
     i = 0
-    while time.monotonic() < t_end:  # a new complete trial every 50 ms, and a poll after each
+    while time.monotonic() < t_end and (len(spans) < 3 or time.monotonic() < t_min):
+        # a new complete trial every 50 ms, and a poll after each
         with Study.load(db) as s:
             s.tell(s.ask({"x": (i % 10) / 10, "y": 0.3}, "sim"), 2.0, user_attrs={"falls": 0})
             key = model.history_key(s)
