@@ -114,6 +114,14 @@ def test_models_take_the_effect_off_before_the_fit_and_the_recommendation_is_at_
     ref = SPEC.build_gp(BOUNDS).fit(X, delta, y, noise_cov=models.offsets.noise_cov)
     P = rng.uniform(size=(10, 2))
     np.testing.assert_allclose(models.gp.predict(P, np.ones(10))[1], ref.predict(P, np.ones(10))[1])
+    assert models.gp_complete is models.offsets.gp  # the offsets' own conditioned GP, not a second fit
+    # a pending point enters at its believed value with no class term: the posterior mean there is unchanged
+    Xp = np.array([[0.3, 0.7]])
+    pend = Models(Problem(BOUNDS, {"sim": 1.0, "real": 3.0}, SPEC, X, delta, y, rng, covariates=C,
+                          pending=(Xp, np.array([1]))))
+    assert pend.gp.n == len(y) + 1 and pend.fantasized
+    np.testing.assert_allclose(pend.gp.predict_mean(Xp, np.ones(1)), models.gp.predict_mean(Xp, np.ones(1)),
+                               rtol=1e-6)
     plain = Models(Problem(BOUNDS, {"sim": 1.0, "real": 3.0}, SPEC, X, delta, y, rng))
     assert plain.offsets is None and np.array_equal(plain.z, y)
     # the proposal records the offsets; a recommendation reusing its models must be given the same covariates

@@ -32,22 +32,23 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import cho_solve
 
-from mfgait.bo.gp import MultiFidelityGP, robust_cholesky
+from mfgait.bo.gp import MultiFidelityGP
 from mfgait.bo.spec import ModelSpec
 
 
 @dataclass(frozen=True)
 class CovariateOffsets:
     """The class terms' posterior mean: the offsets ``beta_sim`` and ``beta_real`` (one per covariate, GP
-    units), ``shift`` (all class terms at each observation: what the hyperparameter fit's data leave out) and
-    ``noise_cov``, the terms' prior covariance M at the observations (the cost GP's correlated noise)."""
+    units), ``shift`` (all class terms at each observation: what the hyperparameter fit's data leave out),
+    ``noise_cov``, the terms' prior covariance M at the observations (the cost GP's correlated noise), and
+    ``gp``, the objective's GP conditioned on the data with that noise."""
 
     beta_sim: np.ndarray
     beta_real: np.ndarray
     shift: np.ndarray
     noise_cov: np.ndarray
+    gp: MultiFidelityGP
 
     def info(self) -> dict[str, list[float]]:
         return {"sim": [float(v) for v in self.beta_sim], "real": [float(v) for v in self.beta_real]}
@@ -86,26 +87,20 @@ def nuisance_cov(gp: MultiFidelityGP, X: np.ndarray, delta: np.ndarray, C: np.nd
 
 def fit_offsets(gp: MultiFidelityGP, X: np.ndarray, delta: np.ndarray, z: np.ndarray, C: np.ndarray,
                 std_sim: float, std_err: float, interaction: float = INTERACTION) -> CovariateOffsets:
-    """The class terms' posterior mean under the prior of ``gp`` (its kernel, means and noises; the same Gram
-    diagonal as :meth:`MultiFidelityGP.fit`): ``shift = M S^-1 (z - m)`` at the observations, and the offsets'
-    ``beta = b A' S^-1 (z - m)`` (``A = [C, delta C]``), ``S = K + N + M``."""
+    """``gp`` (unconditioned) conditioned on (X, delta, z) with the class terms as its ``noise_cov`` M, and the
+    terms' posterior mean: ``shift = M S^-1 (z - m)`` at the observations and the offsets
+    ``beta = b A' S^-1 (z - m)`` (``A = [C, delta C]``, ``S = K + N + M``; ``S^-1 (z - m)`` is the GP's
+    ``alpha``)."""
     X = np.asarray(X, dtype=float).reshape(-1, gp.dim)
     delta = np.asarray(delta, dtype=float).reshape(-1)
-    z = np.asarray(z, dtype=float).reshape(-1)
     C = np.asarray(C, dtype=float)
     m = C.shape[1]
-    if X.shape[0] == 0:
-        return CovariateOffsets(np.zeros(m), np.zeros(m), np.zeros(0), np.zeros((0, 0)))
-    K = gp.kernel(X, delta, X, delta)
-    floor = gp.noise_floor_rel * float(np.mean(np.diag(K)))
-    K[np.diag_indices_from(K)] += np.maximum(gp.noise_var(delta), floor)
     M = nuisance_cov(gp, X, delta, C, std_sim, std_err, interaction)
-    L, _ = robust_cholesky(K + M)
-    w = cho_solve((L, True), z - gp.prior_mean(delta))
+    w = gp.fit(X, delta, z, noise_cov=M).alpha
     A = np.hstack([C, delta[:, None] * C])
     b = np.concatenate([np.full(m, float(std_sim) ** 2), np.full(m, float(std_err) ** 2)])
     beta = b * (A.T @ w)
-    return CovariateOffsets(beta[:m], beta[m:], M @ w, M)
+    return CovariateOffsets(beta[:m], beta[m:], M @ w, M, gp)
 
 
 def offsets_under(spec: ModelSpec, bounds: np.ndarray, X: np.ndarray, delta: np.ndarray, z: np.ndarray,

@@ -106,16 +106,17 @@ class Models:
             self.spec = pb.gp_spec
         else:
             gp_units = cost_transform.spec_in_gp_units(self.transform, pb.spec, pb.delta, pb.y)
-            if cov is not None:  # the fit sees the data less the covariates' effect (under the warm start's model)
+            if cov is not None and gp_units.fit:  # the fit sees the data less the class terms (warm start's model)
                 start = ModelSpec.from_dict(gp_units.fit_start) if gp_units.fit_start else gp_units
                 self.z = self.z_raw - offsets_under(start, pb.bounds, pb.X, pb.delta, self.z_raw, cov).shift
             self.spec = fitted_spec(gp_units, pb.bounds, pb.X, pb.delta, self.z)
-        if cov is not None:  # then the effect under the model used (the GP's mean needs (K + A B A')^-1 r)
-            self.offsets = offsets_under(self.spec, pb.bounds, pb.X, pb.delta, self.z_raw, cov)
-            self.z = self.z_raw - self.offsets.shift
         self.fantasized: list[dict[str, Any]] = []
-        off = self.offsets  # with covariates: the raw data, the class terms as correlated noise (exact posterior)
-        self.gp_complete: MultiFidelityGP = self._cost_gp(pb, pb.X, pb.delta, self.z if off is None else self.z_raw, 0)
+        if cov is None:
+            self.gp_complete: MultiFidelityGP = self._cost_gp(pb, pb.X, pb.delta, self.z, 0)
+        else:  # the raw data with the class terms as correlated noise (exact posterior), under the model used
+            off = self.offsets = offsets_under(self.spec, pb.bounds, pb.X, pb.delta, self.z_raw, cov)
+            self.z = self.z_raw - off.shift
+            self.gp_complete = off.gp
         self.gp: MultiFidelityGP = self.gp_complete
         if pb.pending is not None and len(pb.pending[1]):
             # the pending points at their believed values (GP units), with the hyperparameters fitted on the
@@ -125,7 +126,7 @@ class Models:
             cost = cost_transform.to_cost(self.transform, believed, np.zeros_like(believed))
             self.fantasized = [{"source": "real" if int(dp) == 1 else "sim", "value": float(c), "value_gp": float(b)}
                                for dp, c, b in zip(pb.pending[1], cost["median"], believed, strict=True)]
-            zf = zf if off is None else np.concatenate([self.z_raw, believed])  # believed values: no class terms
+            zf = zf if self.offsets is None else np.concatenate([self.z_raw, believed])  # believed: no class terms
             self.gp = self._cost_gp(pb, Xf, df, zf, len(believed))
         self.safety: NoSafety = NoSafety()
         self.budget: BudgetState | None = None  # with a fall budget (ModelOptions.fall_budget a BudgetState)

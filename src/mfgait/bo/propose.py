@@ -151,8 +151,7 @@ def propose(
                 raise ValueError(f"pending: {Xp.shape[0]} finite points with a 0/1 source each expected, "
                                  f"got sources {dp.tolist()}")
             pending = (Xp, dp)
-        pb = Problem(bounds, dict(costs), spec, X, delta, y, rng, falls, pending=pending,
-                     covariates=check_covariates(covariates, X.shape[0]))
+        pb = Problem(bounds, dict(costs), spec, X, delta, y, rng, falls, pending=pending, covariates=covariates)
         return METHOD_CLASSES[method](opts).propose(pb)
 
 
@@ -163,9 +162,8 @@ def _check_models(models: Models, X: np.ndarray, delta: np.ndarray, y: np.ndarra
     same = (models.transform == options.transform
             and np.array_equal(gp.X, X) and np.array_equal(gp.delta, delta)
             and np.array_equal(models.z_raw, cost_transform.forward(models.transform, y))
-            and ((models.covariates is None and covariates is None)
-                 or (models.covariates is not None and covariates is not None
-                     and np.array_equal(models.covariates, covariates))))
+            and (models.covariates is None) == (covariates is None)
+            and (covariates is None or np.array_equal(models.covariates, covariates)))
     safety = models.safety
     if falls is None:
         same = same and not safety.active

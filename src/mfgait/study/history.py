@@ -167,15 +167,20 @@ def disturbance_covariates(trials: Sequence[Trial], mode: str, classes: Sequence
     return C
 
 
-def study_covariates(options: Mapping[str, Any], done: Sequence[Trial], mode: str, declined: Sequence[Trial] = ()
-                     ) -> np.ndarray | None:
-    """The covariates of the cost data of :func:`model_data` (its rows, in its order) when the study's option
-    ``disturbance_class`` makes the cost model take each trial's disturbance class as an input
-    (:func:`disturbance_covariates`, :mod:`mfgait.bo.covariate_offsets`); None without it."""
-    protocol = offsets_protocol(options)
+def cost_covariates(protocol: tuple[Sequence[str], Sequence[float]] | None, done: Sequence[Trial], mode: str,
+                    declined: Sequence[Trial] = ()) -> np.ndarray | None:
+    """The covariates of the cost data of :func:`model_data` (its rows, in its order) under ``protocol``
+    ((classes, weights), :func:`offsets_protocol`; :func:`disturbance_covariates`), None without one."""
     if protocol is None:
         return None
     return disturbance_covariates(cost_trials(done, mode, declined), mode, *protocol)
+
+
+def study_covariates(options: Mapping[str, Any], done: Sequence[Trial], mode: str, declined: Sequence[Trial] = ()
+                     ) -> np.ndarray | None:
+    """:func:`cost_covariates` when the study's option ``disturbance_class`` makes the cost model take each
+    trial's disturbance class as an input (:mod:`mfgait.bo.covariate_offsets`); None without it."""
+    return cost_covariates(offsets_protocol(options), done, mode, declined)
 
 
 def fall_budget_state(options: Mapping[str, Any], done: Sequence[Trial], max_real: int | None) -> BudgetState | None:

@@ -41,7 +41,7 @@ from mfgait.bo.fall_spec import FallSpec
 from mfgait.bo.methods import Models, Problem
 from mfgait.bo.options import ModelOptions
 from mfgait.study import info_keys
-from mfgait.study.history import cost_trials, declined_at, disturbance_covariates, has_cost, model_data
+from mfgait.study.history import cost_covariates, declined_at, has_cost, model_data
 from mfgait.study.trial import Trial, TrialState
 
 _END = "\uffff"  # after every ISO timestamp
@@ -203,12 +203,8 @@ def _view(setup: ModelSetup, done: list[Trial], fitted: tuple[Trial | None, Tria
     if fall_fit is not None:
         fall = fall_spec_of(opts.fall_model, fall_fit.info.get(info_keys.FALL_MODEL))
         opts = opts if fall is opts.fall_model else replace(opts, fall_model=fall)
-    covariates = None
-    if setup.protocol is not None:
-        covariates = disturbance_covariates(cost_trials(done, setup.fall_mode, declined), setup.fall_mode,
-                                            *setup.protocol)
     pb = Problem(setup.bounds, dict(setup.sources), spec, X, delta, y, np.random.default_rng(0), falls, gp_spec,
-                 covariates=covariates)
+                 covariates=cost_covariates(setup.protocol, done, setup.fall_mode, declined))
     fallen = [] if falls is None else sorted(t.number for t in done if not has_cost(t))
     return ModelView(Models(pb, opts), setup.bounds, opts, X, delta, y, falls, [t.number for t in done], how, number,
                      fallen)

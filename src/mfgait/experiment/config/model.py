@@ -33,8 +33,8 @@ class ModelConfig:
     s_tot_given: bool = False
     transform: str | None = None  # "log" (GP of log J) or "identity"; None: log with falls = constraint
     coupling: str = _SPEC.coupling  # "shared" (4.20); "fitted": rho fitted, independent model if it predicts better
-    # under an active [protocol]: the trial's disturbance class as an input of the cost model (a fitted offset
-    # per class and source, mfgait.bo.covariate_offsets), the objective the protocol's expected cost
+    # under an active [protocol]: the trial's disturbance class as an input of the cost model (an offset and a
+    # landscape per class, mfgait.bo.covariate_offsets), the objective the protocol's expected cost
     disturbance_class: bool = True
 
 
